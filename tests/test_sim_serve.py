@@ -32,7 +32,8 @@ def stop(proc: subprocess.Popen) -> list[dict]:
 def test_twin_serve_with_camera_writes_a_raw_per_shutter(tmp_path: Path) -> None:
     proc, port = start(["--twin", "--camera", str(tmp_path / "raw")])
     with RigLink(port) as link:
-        for line in ("M355 S1", "G1 X10 A40", "M240 P10", "G1 Y-5", "M240"):
+        # G4: the next move waits for the 0.5 s exposure (docs/firmware-protocol.md)
+        for line in ("M355 S1", "G1 X10 A40", "M240 P10", "G4 P500", "G1 Y-5", "M240"):
             assert link.send(line).errors == []
     deadline = time.monotonic() + 60
     while len(list((tmp_path / "raw").glob("DSC_*.dng"))) < 2 and time.monotonic() < deadline:
@@ -41,7 +42,8 @@ def test_twin_serve_with_camera_writes_a_raw_per_shutter(tmp_path: Path) -> None
     shots = sorted((tmp_path / "raw").glob("DSC_*.dng"))
     assert len(shots) == 2
     assert [e["ev"] for e in events].count("shutter") == 2
-    assert len([e for e in events if e["ev"] == "capture"]) == 2
+    captures = [e for e in events if e["ev"] == "capture"]
+    assert len(captures) == 2 and not any(e["moved"] for e in captures)
     with rawpy.imread(str(shots[0])) as raw:
         assert raw.raw_image_visible.size > 0
 

@@ -29,6 +29,7 @@ def test_boots_on_a_pty_and_resets_when_the_host_opens_it(sim) -> None:
     with RigLink(sim.path) as link:
         assert link.boot_lines[:2] == ["start", "echo:External Reset"]
         assert link.send("M115").lines[0].startswith("FIRMWARE_NAME:btfrig")
+    sim.sync()  # the reset events are read on their own thread
     causes = [e["cause"] for e in sim.log.of("reset")]
     assert causes[:2] == ["power-up", "dtr"]
 
@@ -48,7 +49,7 @@ def test_step_pulses_move_the_motors_as_the_counts_say(sim) -> None:
 def test_the_ir_led_sends_an_ml_l3_frame_pair_per_shutter(sim) -> None:
     with RigLink(sim.path) as link:
         assert link.send("M240 P50").lines == ["echo:Shutter:1"]
-    sim.log.wait_for(lambda e: e["ev"] == "ir_frame")  # the log is read on its own thread
+    sim.sync()  # the log is read on its own thread: wait for what the harness has emitted
     shots, repeats = sim.log.of("shutter"), sim.log.of("ir_frame")
     assert len(shots) == 1 and len(repeats) == 1
     for frame in shots + repeats:
@@ -63,7 +64,24 @@ def test_the_light_mosfet_switches(sim) -> None:
     with RigLink(sim.path) as link:
         link.send("M355 S1")
         link.send("M355 S0")
+    sim.sync()  # the events reach the log on the reader thread, after the `ok` may have
     assert [e["on"] for e in sim.log.of("light")] == [True, False]
+
+
+@pytest.mark.parametrize("kind", ["simavr", "twin"])
+def test_sync_waits_for_every_event_emitted_before_the_reply(kind: str, firmware_elf: Path) -> None:
+    """Without sync() the light events of the last commands are often still in flight."""
+    from btfrig_sim.twin.rig import TwinRig
+
+    with (SimavrRig(firmware_elf) if kind == "simavr" else TwinRig()) as rig:
+        with RigLink(rig.path) as link:
+            for i in range(10):
+                start = rig.log.mark()
+                link.send("M355 S1")
+                link.send("M355 S0")
+                t = rig.sync()
+                assert [e["on"] for e in rig.log.of("light", start)] == [True, False], i
+                assert rig.log.of("light")[-1]["t"] <= t
 
 
 def test_a_stalled_motor_drops_steps_the_firmware_cannot_see(sim) -> None:
@@ -143,6 +161,7 @@ def test_the_twin_keeps_the_firmwares_time(firmware_elf: Path) -> None:
         with RigLink(rig.path) as link:
             for line in ("G1 X-40 Y30 A90", "G1 Z200", "G28 X", "M240 P100"):
                 link.send(line, check=True)
+        rig.sync()
         reset = [e for e in rig.log.of("reset") if e["cause"] == "dtr"][-1]
         return rig.log.wait_for(lambda e: e["ev"] == "shutter")["t"] - reset["t"]
 
@@ -159,6 +178,7 @@ def test_bouncing_switches_still_home_to_the_same_step(firmware_elf: Path) -> No
             link.send("M203 X160", check=True)
             link.send("G28 X", check=True)
             assert link.counts()["X"] == -729
+        rig.sync()
         flips = [e for e in rig.log.of("endstop") if e["switch"] == "x_min"]
     assert len(flips) >= 3  # closed on the approach, open on the back-off, closed again
 

@@ -176,6 +176,8 @@ class Camera(_Strict):
     distance_m: PositiveFloat
     focal_length_mm: PositiveFloat
     exposure_s: Annotated[float, Field(ge=0)]
+    exposure_margin_s: Annotated[float, Field(ge=0)]
+    buffer_frames: Annotated[int, Field(ge=1, le=256)]
     write_s: Annotated[float, Field(ge=0)]
     shutter: Literal["ml-l3"]
 

@@ -15,6 +15,8 @@ from pathlib import Path
 
 from btfrig.rig import Rig, load_rig
 
+from .camera_body import SAMPLES as CAMERA_SAMPLES
+
 # RAMPS 1.4 sockets on the Mega 2560 (docs/firmware-protocol.md, issue 3): STEP, DIR, EN.
 SOCKET_PINS = {
     "X": ("F0", "F1", "D7"),
@@ -104,4 +106,9 @@ def harness_settings(model: RigModel, *, start_steps: dict[str, int] | None = No
     out["ir.table_us"] = ",".join(str(d) for d in ML_L3_US)
     out["light.pin"] = LIGHT_PIN
     out["light.active_high"] = "1"
+    cam = model.rig.camera
+    out["camera.exposure_s"] = repr(float(cam.exposure_s))
+    out["camera.write_s"] = repr(float(cam.write_s))
+    out["camera.buffer_frames"] = str(cam.buffer_frames)
+    out["camera.samples"] = str(CAMERA_SAMPLES)
     return out

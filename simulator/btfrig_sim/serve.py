@@ -5,6 +5,10 @@ Starts the firmware in simavr (`--firmware ELF`) or the Python twin (`--twin`), 
 camera directory, every shutter event becomes a RAW file written there by the synthetic
 camera, posed from the motors' physical positions at that moment, as a tethered camera
 drops files into a folder the host watches.
+
+Control commands come on stdin, one per line (docs/simulator.md): the rig's faults
+(`reset`, `stall`, `endstop`, `uart`), `status`, `sync`, and `scene ...`, which changes what the
+camera renders (the sample, a calibration target, the lens cap). Each gets an `ack` event.
 """
 
 from __future__ import annotations
@@ -16,12 +20,17 @@ import sys
 import threading
 from fractions import Fraction
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, Callable, TextIO
 
 from btfrig.errors import BtfrigError
 from btfrig.rig import Rig, load_rig
 
 from .rigmodel import RigModel, rig_model
+from .scene import Scene, parse_scene
+
+if TYPE_CHECKING:
+    from .simavr import SimavrRig
+    from .twin.rig import TwinRig
 
 
 def joint_degrees(model: RigModel, steps: dict[str, int]) -> dict[str, float]:
@@ -30,9 +39,16 @@ def joint_degrees(model: RigModel, steps: dict[str, int]) -> dict[str, float]:
 
 
 class CameraWorker:
-    """Renders captures off the event thread: a frame takes longer than a shutter event."""
+    """The synthetic camera behind the simulated camera body's events.
 
-    def __init__(self, rig: Rig, model: RigModel, out_dir: Path, out: TextIO, lock: threading.Lock) -> None:
+    The simulator decides the timing (btfrig_sim.camera_body): when the shutter opens and
+    closes, which poses the rig passed through meanwhile, when the card has the frame.
+    This worker renders each exposure off the event thread (a frame takes longer than an
+    event) under its hidden `.part` name, and publishes it when the simulator says the
+    card has written it, or as soon as it is rendered if that comes later.
+    """
+
+    def __init__(self, rig: Rig, model: RigModel, out_dir: Path, emit: Callable[[dict], None]) -> None:
         from btfrig_sim.camera import SyntheticCamera  # heavy: only when a camera is asked for
 
         try:
@@ -42,82 +58,206 @@ class CameraWorker:
         self.camera = SyntheticCamera(rig, out_dir, seed=0)
         self.model = model
         self.light_on = False
+        self.scene = Scene()
+        self._open: dict | None = None          # the exposure under way
         self._jobs: queue.Queue[dict | None] = queue.Queue()
-        self._out = out
-        self._lock = lock
+        self._emit = emit
+        self._lock = threading.Lock()
+        self._rendered: dict[int, tuple[Path, dict]] = {}  # frame -> (path, job), awaiting the card
+        self._on_card: dict[int, float] = {}    # frames the card wrote before they were rendered
+        self._failed: set[int] = set()
         self.written: list[Path] = []
         self._thread = threading.Thread(target=self._run, name="camera", daemon=True)
         self._thread.start()
 
+    def set_scene(self, scene: Scene) -> None:
+        """What the following exposures show (one already open keeps its scene)."""
+        self.scene = scene
+
     def on_event(self, ev: dict) -> None:
-        if ev["ev"] == "light":
+        kind = ev["ev"]
+        if kind == "light":
             self.light_on = bool(ev["on"])
-        elif ev["ev"] == "shutter":
-            self._jobs.put({"joint_deg": joint_degrees(self.model, ev["steps"]), "light_on": self.light_on,
-                            "sim_time_s": float(ev["t"])})
+        elif kind == "exposure":
+            if ev["k"] == 0:
+                self._open = {"frame": ev["frame"], "sim_time_s": float(ev["t"]), "scene": self.scene, "samples": []}
+            job = self._open
+            if job is None or job["frame"] != ev["frame"]:
+                return  # opened before this camera was listening
+            job["samples"].append((joint_degrees(self.model, ev["steps"]), self.light_on))
+            if ev["k"] == ev["of"] - 1:
+                job["steps_during"] = dict(ev["steps_during"])
+                self._open = None
+                self._jobs.put(job)
+        elif kind == "frame_written":
+            frame, t = int(ev["frame"]), float(ev["t"])
+            with self._lock:
+                done = self._rendered.pop(frame, None)
+                if done is None and frame not in self._failed:
+                    self._on_card[frame] = t
+            if done is not None:
+                self._publish(done[0], done[1], t)
+
+    def _shoot(self, job: dict) -> Path:
+        scene: Scene = job["scene"]
+        pose = None
+        if scene.kind not in ("sample", "dark") and not scene.holder:
+            from btfrig_sim.camera import TargetPose
+
+            p = scene.pose
+            pose = TargetPose.tilted(p.get("rx", 0.0), p.get("ry", 0.0), p.get("rz", 0.0),
+                                     (p.get("x", 0.0), p.get("y", 0.0), p.get("z", 0.0)))
+        return self.camera.capture_window(scene.kind, job["samples"], job["sim_time_s"], pose=pose,
+                                          holder=scene.holder, steps_during=job["steps_during"], publish=False)
+
+    def _publish(self, path: Path, job: dict, t: float) -> None:
+        try:
+            self.camera.publish(path)
+        except BtfrigError as exc:
+            self._emit({"ev": "camera_error", "t": t, "frame": job["frame"], "error": str(exc)})
+            return
+        self.written.append(path)
+        self._emit({"ev": "capture", "t": t, "frame": job["frame"], "path": str(path), "scene": job["scene"].kind,
+                    "exposure_t": job["sim_time_s"], "moved": any(job["steps_during"].values())})
 
     def _run(self) -> None:
         while (job := self._jobs.get()) is not None:
+            frame = job["frame"]
             try:
-                path = self.camera.capture(job["joint_deg"], job["light_on"], job["sim_time_s"])
+                path = self._shoot(job)
             except BtfrigError as exc:
                 # A frame that could not be written (full disk, folder removed) is an event
                 # the host can see at once, as a real camera's card error would be; the
                 # worker stays up for the next shutter.
-                record = {"ev": "camera_error", "t": job["sim_time_s"], "error": str(exc)}
-            else:
-                self.written.append(path)
-                record = {"ev": "capture", "t": job["sim_time_s"], "path": str(path)}
+                with self._lock:
+                    self._failed.add(frame)
+                    self._on_card.pop(frame, None)
+                self._emit({"ev": "camera_error", "t": job["sim_time_s"], "frame": frame, "error": str(exc)})
+                continue
             with self._lock:
-                print(json.dumps(record), file=self._out, flush=True)
+                t = self._on_card.pop(frame, None)
+                if t is None:
+                    self._rendered[frame] = (path, job)
+            if t is not None:
+                self._publish(path, job, t)
 
     def close(self) -> None:
         self._jobs.put(None)
         self._thread.join()
+        # Frames the card never finished when the simulation stopped are lost, as on a
+        # camera switched off mid-write: no .part file stays behind.
+        from btfrig_sim.camera.dng import part_path
+
+        for path, _ in self._rendered.values():
+            part_path(path).unlink(missing_ok=True)
+
+
+class SimServer:
+    """A simulated rig and its tethered camera, as `btfrig sim serve` runs them.
+
+    Every event (the rig's, the camera's, the replies to control commands) goes to
+    `emit`, in order. `control(line)` runs one command of the control language
+    (docs/simulator.md): the rig's faults, `status`, `sync`, and `scene ...`.
+    """
+
+    def __init__(self, *, firmware: Path | None, rig_path: Path | None, camera_dir: Path | None,
+                 realtime: bool = False, speed: float = 1.0, emit: Callable[[dict], None]) -> None:
+        rig = load_rig(rig_path)
+        self.model = rig_model(rig)
+        self._emit = emit
+        self.camera = CameraWorker(rig, self.model, camera_dir, emit) if camera_dir else None
+        if firmware is not None:
+            from .simavr import SimavrRig
+
+            self.sim: SimavrRig | TwinRig = SimavrRig(firmware, self.model, realtime=realtime, on_event=self._on_event)
+        else:
+            from .twin.rig import TwinRig
+
+            self.sim = TwinRig(self.model, speed=speed, on_event=self._on_event)
+        self.path = self.sim.path
+
+    def _on_event(self, ev: dict) -> None:
+        if self.camera:
+            self.camera.on_event(ev)
+        self._emit(ev)
+
+    def control(self, line: str) -> dict:
+        """Runs one control command; returns (and emits) its `ack` event."""
+        words = line.split()
+        ack: dict = {"ev": "ack", "command": " ".join(words), "ok": True}
+        try:
+            if not words:
+                raise BtfrigError("empty control command")
+            if words[0] == "scene":
+                scene = parse_scene(words[1:])
+                if self.camera is None:
+                    raise BtfrigError("scene: no camera (start with --camera DIR)")
+                self.camera.set_scene(scene)
+                ack["scene"] = scene.describe()
+            elif words == ["sync"]:
+                # every rig event emitted before this command has been emitted before the ack
+                ack["t"] = self.sim.sync()
+            elif words[0] == "status":
+                ack["status"] = self.sim.status()
+            elif words[0] in RIG_CONTROL:
+                self.sim.control(" ".join(words))
+            else:
+                raise BtfrigError(f"unknown control command {words[0]!r} (expected scene, sync, status or "
+                                  f"one of {', '.join(RIG_CONTROL)})")
+        except (BtfrigError, ValueError, KeyError) as exc:
+            ack["ok"] = False
+            ack["error"] = " ".join(str(exc).split()).strip("'\"")
+        self._emit(ack)
+        return ack
+
+    def stop(self) -> None:
+        self.sim.stop()
+        if self.camera:
+            self.camera.close()
+
+
+# Control commands the rig itself takes (the harness's language; the twin speaks it too).
+RIG_CONTROL = ("reset", "stall", "endstop", "uart")
 
 
 def serve(*, firmware: Path | None, rig_path: Path | None, camera_dir: Path | None, realtime: bool = False,
-          speed: float = 1.0, out: TextIO = sys.stdout, stop: threading.Event | None = None) -> int:
-    rig = load_rig(rig_path)
-    model = rig_model(rig)
+          speed: float = 1.0, out: TextIO = sys.stdout, control_in: TextIO | None = sys.stdin,
+          stop: threading.Event | None = None) -> int:
+    """`btfrig sim serve`: `serial: PATH` first, then one JSON line per event; control
+    commands are read from `control_in` one per line (its end stops nothing)."""
     lock = threading.Lock()
-    camera = CameraWorker(rig, model, camera_dir, out, lock) if camera_dir else None
     stop = stop or threading.Event()
-
     # Events from the boot come before the serial line is known; they wait for it,
     # because `serial: PATH` must be the first line.
     pending: list[dict] | None = []
 
-    def on_event(ev: dict) -> None:
-        if camera:
-            camera.on_event(ev)
+    def emit(ev: dict) -> None:
         with lock:
             if pending is not None:
                 pending.append(ev)
             else:
                 print(json.dumps(ev), file=out, flush=True)
 
-    if firmware is not None:
-        from .simavr import SimavrRig
-
-        sim = SimavrRig(firmware, model, realtime=realtime, on_event=on_event)
-    else:
-        from .twin.rig import TwinRig
-
-        sim = TwinRig(model, speed=speed, on_event=on_event)
+    server = SimServer(firmware=firmware, rig_path=rig_path, camera_dir=camera_dir, realtime=realtime,
+                       speed=speed, emit=emit)
     with lock:
-        print(f"serial: {sim.path}", file=out, flush=True)
+        print(f"serial: {server.path}", file=out, flush=True)
         for ev in pending:
             print(json.dumps(ev), file=out)
         out.flush()
         pending = None
+    if control_in is not None:
+        def read_control() -> None:
+            for line in control_in:
+                if line.strip() and not stop.is_set():
+                    server.control(line)
+
+        threading.Thread(target=read_control, name="control", daemon=True).start()
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: stop.set())
     try:
         stop.wait()
     finally:
-        sim.stop()
-        if camera:
-            camera.close()
+        server.stop()
     return 0

@@ -30,7 +30,12 @@ class SimulatorError(BtfrigError):
 
 
 class EventLog:
-    """The events seen so far, with a way to wait for one."""
+    """The events seen so far, with a way to wait for one.
+
+    Events reach the log from the simulator's own thread, so an event the rig emitted
+    before its reply may not be here yet when the reply arrives: call the rig's `sync()`
+    first (it returns once every event emitted before the call is in the log).
+    """
 
     def __init__(self) -> None:
         self.events: list[dict] = []
@@ -41,9 +46,15 @@ class EventLog:
             self.events.append(ev)
             self._cond.notify_all()
 
-    def of(self, kind: str) -> list[dict]:
+    def of(self, kind: str, start: int = 0) -> list[dict]:
+        """The events of one kind, from index `start` (a `mark()`) on."""
         with self._cond:
-            return [e for e in self.events if e["ev"] == kind]
+            return [e for e in self.events[start:] if e["ev"] == kind]
+
+    def mark(self) -> int:
+        """The index the next event will have: pass it as `start` to see only later ones."""
+        with self._cond:
+            return len(self.events)
 
     def wait_for(self, pred: Callable[[dict], bool], timeout_s: float = 10.0, start: int = 0) -> dict:
         deadline = time.monotonic() + timeout_s
@@ -142,6 +153,12 @@ class SimavrRig:
         if not ev["ok"]:
             raise SimulatorError(f"btfrig-simavr refused control command {command!r}")
         return ev
+
+    def sync(self) -> float:
+        """Waits until every event the harness emitted before this call is in the log,
+        and returns the simulated time of that moment. The harness answers control lines
+        in order with its event output, so its acknowledgement follows them all."""
+        return float(self.control("sync")["t"])
 
     def reset(self) -> None:
         self.control("reset")

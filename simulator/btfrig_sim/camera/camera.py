@@ -20,7 +20,7 @@ import re
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Literal
+from typing import Callable, Literal, Sequence
 
 import cv2
 import numpy as np
@@ -100,6 +100,14 @@ def charuco_calibration_poses(n: int = 16, seed: int = 0) -> list[TargetPose]:
         off = (rng.uniform(-0.03, 0.03), rng.uniform(-0.02, 0.02), rng.uniform(-0.08, 0.08))
         poses.append(TargetPose.tilted(rx, ry, rz, off))
     return poses
+
+
+def _same_scene(a: "_Scene", b: "_Scene") -> bool:
+    if a.target is not b.target or a.fabric != b.fabric or (a.light_world is None) != (b.light_world is None):
+        return False
+    same_light = a.light_world is None or np.array_equal(a.light_world, b.light_world)
+    return same_light and np.array_equal(a.pose.rotation, b.pose.rotation) and \
+        np.array_equal(a.pose.translation_m, b.pose.translation_m)
 
 
 @dataclass
@@ -212,15 +220,7 @@ class SyntheticCamera:
 
     def capture(self, joint_deg: dict[str, float], light_on: bool, sim_time_s: float, *, exposure_s: float | None = None) -> Path:
         """Photograph the sample holder at `joint_deg`; write and return the next DNG."""
-        joints = self._check_joints(joint_deg)
-        if not isinstance(light_on, (bool, np.bool_)):
-            raise CameraError(f"light_on must be True or False, got {light_on!r}")
-        scene = self._sample_scene(joints, bool(light_on))
-        meta = {"scene": "sample", "joint_deg": joints, "light_on": bool(light_on)}
-        wi, wo = self.sample_directions(joints)
-        meta["wi_sample"] = [round(float(v), 9) for v in wi]
-        meta["wo_sample"] = [round(float(v), 9) for v in wo]
-        return self._shoot(scene, sim_time_s, exposure_s, meta)
+        return self.capture_window("sample", [(joint_deg, light_on)], sim_time_s, exposure_s=exposure_s)
 
     def capture_target(
         self,
@@ -244,18 +244,93 @@ class SyntheticCamera:
         joints = self._check_joints(joint_deg) if joint_deg is not None else None
         if kind == "dark":
             scene = _Scene(white_card_target(), TargetPose(), None, False, "dark")
-            return self._shoot(scene, sim_time_s, exposure_s, {"scene": "dark", "light_on": False})
+            return self._shoot([scene], sim_time_s, exposure_s, {"scene": "dark", "light_on": False})
         scene = self.target_scene(kind, pose=pose, joint_deg=joints, light_alpha_deg=light_alpha_deg, light_on=light_on)
-        meta = {
+        meta = self._target_meta(kind, scene, light_on)
+        if joints is not None:
+            meta["joint_deg"] = joints
+        return self._shoot([scene], sim_time_s, exposure_s, meta)
+
+    def capture_window(
+        self,
+        kind: str,
+        samples: Sequence[tuple[dict[str, float], bool]],
+        sim_time_s: float,
+        *,
+        pose: TargetPose | None = None,
+        holder: bool = False,
+        steps_during: dict[str, int] | None = None,
+        exposure_s: float | None = None,
+        publish: bool = True,
+    ) -> Path:
+        """One exposure during which the rig may move: the frame integrates the scene
+        over `samples`, (joint_deg, light_on) pairs evenly spaced across the window.
+
+        `kind` is "sample" (the holder at each sample's pose) or a target kind of
+        `capture_target`, standing at `pose` (lit from each sample's light-arm angle), or
+        clamped to the holder (`holder=True`). The frame is the mean of the sub-frames'
+        photo-electron rates, so joints that move while the shutter is open blur it. The
+        metadata gives the first sample's pose (`joint_deg`), the last (`joint_deg_end`),
+        each joint's range (`joint_range_deg`), the largest (`blur_deg`) and `moved`:
+        whether any motor stepped (from `steps_during`, step pulses per axis during the
+        window, when given; else from the samples). `sim_time_s` is the window's start.
+
+        With `publish=False` the DNG stays under its hidden `.part` name until
+        `publish(path)`: a tethered camera's file appears when the card has written it.
+        """
+        if not samples:
+            raise CameraError("capture_window: give at least one (joint_deg, light_on) sample")
+        poses = [self._check_joints(j) for j, _ in samples]
+        lights = []
+        for _, on in samples:
+            if not isinstance(on, (bool, np.bool_)):
+                raise CameraError(f"light_on must be True or False, got {on!r}")
+            lights.append(bool(on))
+        if kind == "sample":
+            if pose is not None or holder:
+                raise CameraError("capture_window: the sample is always on the holder (no pose, no holder flag)")
+            scenes = [self._sample_scene(j, on) for j, on in zip(poses, lights)]
+            wi, wo = self.sample_directions(poses[0])
+            meta: dict = {"scene": "sample", "joint_deg": poses[0], "light_on": lights[0],
+                          "wi_sample": [round(float(v), 9) for v in wi], "wo_sample": [round(float(v), 9) for v in wo]}
+        elif kind == "dark":
+            scenes = [_Scene(white_card_target(), TargetPose(), None, False, "dark")]
+            meta = {"scene": "dark", "light_on": False, "joint_deg": poses[0]}
+        else:
+            if holder == (pose is not None):
+                raise CameraError(f"capture_window: a {kind} target needs either pose or holder=True")
+            lamp = self.rig.light_joint
+            scenes = [self.target_scene(kind, joint_deg=j, light_on=on) if holder else
+                      self.target_scene(kind, pose=pose, light_alpha_deg=j[lamp], light_on=on)
+                      for j, on in zip(poses, lights)]
+            meta = self._target_meta(kind, scenes[0], lights[0])
+            meta["joint_deg"] = poses[0]
+        ranges = {k: max(p[k] for p in poses) - min(p[k] for p in poses) for k in poses[0]}
+        moved = any(v != 0 for v in steps_during.values()) if steps_during is not None else any(ranges.values())
+        if len(samples) > 1:
+            meta.update({"joint_deg_end": poses[-1], "joint_range_deg": ranges, "blur_deg": max(ranges.values()),
+                         "moved": bool(moved), "samples": len(samples)})
+            if steps_during is not None:
+                meta["steps_during"] = dict(steps_during)
+            if len(set(lights)) > 1:
+                meta["light_changed"] = True
+        return self._shoot(scenes, sim_time_s, exposure_s, meta, publish=publish)
+
+    def publish(self, path: Path) -> None:
+        """Makes a frame written with `publish=False` appear under its own name."""
+        try:
+            dng.publish(Path(path))
+        except OSError as exc:
+            raise CameraError(f"cannot publish {path}: {exc.strerror or exc}") from None
+
+    def _target_meta(self, kind: str, scene: _Scene, light_on: bool) -> dict:
+        return {
             "scene": kind,
             "light_on": bool(light_on),
             "pose_rotation": [[round(float(v), 12) for v in row] for row in scene.pose.rotation],
             "pose_translation_m": [round(float(v), 12) for v in scene.pose.translation_m],
             "light_world": None if scene.light_world is None else [round(float(v), 12) for v in scene.light_world],
         }
-        if joints is not None:
-            meta["joint_deg"] = joints
-        return self._shoot(scene, sim_time_s, exposure_s, meta)
 
     def capture_dark(self, sim_time_s: float, *, exposure_s: float | None = None) -> Path:
         """A dark frame (lens cap on) at the current temperature."""
@@ -410,13 +485,14 @@ class SyntheticCamera:
 
     # --- internals -------------------------------------------------------------------
 
-    def _shoot(self, scene: _Scene, sim_time_s: float, exposure_s: float | None, meta: dict) -> Path:
+    def _shoot(self, scenes: list[_Scene], sim_time_s: float, exposure_s: float | None, meta: dict, *,
+               publish: bool = True) -> Path:
         exposure = self.exposure_s if exposure_s is None else exposure_s
         self._check_exposure(exposure)
         exposure = float(exposure)
         if isinstance(sim_time_s, bool) or not (isinstance(sim_time_s, numbers.Real) and math.isfinite(sim_time_s) and sim_time_s >= 0):
             raise CameraError(f"sim_time_s must be a finite number >= 0, got {sim_time_s!r}")
-        rates = self.render_rates(scene)
+        rates = self._integrated_rates(scenes)
         with self._lock:
             frame = self._next_frame
             if frame > MAX_FRAME:
@@ -445,11 +521,31 @@ class SyntheticCamera:
             )
             path = self.out_dir / f"DSC_{frame:04d}.dng"
             try:
-                dng.write_atomically(path, data)
+                if publish:
+                    dng.write_atomically(path, data)
+                else:
+                    dng.write_part(path, data)
             except OSError as exc:
                 raise CameraError(f"cannot write {path}: {exc.strerror or exc}") from None
             self._next_frame = frame + 1
         return path
+
+    def _integrated_rates(self, scenes: list[_Scene]) -> np.ndarray:
+        """The mean photo-electron rate over the sub-scenes (identical ones rendered once)."""
+        distinct: list[tuple[_Scene, int]] = []
+        for scene in scenes:
+            for i, (seen, count) in enumerate(distinct):
+                if _same_scene(seen, scene):
+                    distinct[i] = (seen, count + 1)
+                    break
+            else:
+                distinct.append((scene, 1))
+        if len(distinct) == 1:
+            return self.render_rates(distinct[0][0])
+        total = np.zeros((self.intrinsics.height, self.intrinsics.width, 3), np.float32)
+        for scene, count in distinct:
+            total += self.render_rates(scene) * np.float32(count / len(scenes))
+        return total
 
     def _first_free_frame(self) -> int:
         used = [int(m.group(1)) for p in self.out_dir.iterdir() if (m := FILE_RE.match(p.name))]

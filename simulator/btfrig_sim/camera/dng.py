@@ -96,9 +96,15 @@ def encode_dng(
     return bytes(writer.convert(np.ascontiguousarray(raw)))
 
 
-def write_atomically(path: Path, data: bytes) -> None:
-    """Temporary name in the same folder, fsync, rename, fsync the folder."""
-    tmp = path.with_name(f".{path.name}.part")
+def part_path(path: Path) -> Path:
+    """Where a frame's bytes wait before they are published as `path` (a dot-file)."""
+    return path.with_name(f".{path.name}.part")
+
+
+def write_part(path: Path, data: bytes) -> Path:
+    """Writes and fsyncs the bytes under `part_path(path)`; returns that path. A failed
+    write (full disk) leaves nothing behind."""
+    tmp = part_path(path)
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
     try:
         try:
@@ -109,8 +115,18 @@ def write_atomically(path: Path, data: bytes) -> None:
             os.fsync(fd)
         finally:
             os.close(fd)
-        os.replace(tmp, path)
     except BaseException:  # a full disk must not leave a .part file behind
+        tmp.unlink(missing_ok=True)
+        raise
+    return tmp
+
+
+def publish(path: Path) -> None:
+    """Renames the written part to `path` and fsyncs the folder: the file appears whole."""
+    tmp = part_path(path)
+    try:
+        os.replace(tmp, path)
+    except BaseException:
         tmp.unlink(missing_ok=True)
         raise
     dfd = os.open(path.parent, os.O_RDONLY)
@@ -118,6 +134,12 @@ def write_atomically(path: Path, data: bytes) -> None:
         os.fsync(dfd)
     finally:
         os.close(dfd)
+
+
+def write_atomically(path: Path, data: bytes) -> None:
+    """Temporary name in the same folder, fsync, rename, fsync the folder."""
+    write_part(path, data)
+    publish(path)
 
 
 # --- reading tags back (TIFF IFD0; enough for our own files and for tests) -----------------

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from typing import Callable
 
+from btfrig_sim.camera_body import CameraBody
 from btfrig_sim.rigmodel import AXIS_ORDER, ML_L3_US, SWITCH_LABELS, RigModel, power_up_steps, rig_model
 
 from .emergency import KILL, QUICK_STOP, EmergencyParser, caught_on_arrival
@@ -134,6 +135,10 @@ class FirmwareTwin:
         self.set_uart_seed(1)
         self.blocks: list[Block] = []
         self.counts = [0, 0, 0, 0]
+        cam = self.model.rig.camera  # the camera is not the board: a reset leaves it as it is
+        self.camera = CameraBody(exposure_s=cam.exposure_s, write_s=cam.write_s, buffer_frames=cam.buffer_frames,
+                                 emit=self._emit,
+                                 steps_seen=lambda: {m.model.letter: m.steps_seen for m in self.motors})
         self._boot("power-up")
 
     # ------------------------------------------------------------------ plumbing
@@ -369,6 +374,13 @@ class FirmwareTwin:
         while True:
             hit = self._pending_hit
             next_busy = self._busy_last + BUSY_INTERVAL_S if self._waiting else None
+            shot = self.camera.next_due()
+            if shot <= t and (hit is None or shot < hit[0]) and (next_busy is None or shot < next_busy):
+                # the camera's exposure samples and card writes, at their own times
+                self._settle_motion(shot)
+                self.time = max(self.time, shot)
+                self.camera.poll(self.time)
+                continue
             if hit is not None and hit[0] <= t and (next_busy is None or hit[0] <= next_busy):
                 self.time = max(self.time, hit[0])
                 homing_stop = self._take_hit()
@@ -569,6 +581,8 @@ class FirmwareTwin:
             self.shutters_total += f == 0
             self._emit("ir_frame" if f else "shutter", count=self.shutters_total, repeat=f > 0,
                        durations_us=table, carrier_hz=s.carrier_hz)
+            if f == 0:
+                self.camera.trigger(self.time)  # the camera acts on the first frame it decodes
         self.shutter_count += 1
         self._println(f"echo:Shutter:{self.shutter_count}")
 

@@ -44,6 +44,8 @@ class TwinRig:
         words = command.split()
         if words == ["reset"]:
             self.reset()
+        elif words == ["sync"]:
+            self.sync()
         elif len(words) == 3 and words[0] == "stall":
             self.stall(words[1], float(words[2]))
         elif len(words) == 3 and words[0] == "endstop":
@@ -52,6 +54,11 @@ class TwinRig:
             self.uart_fault(words[1], float(words[2]))
         else:
             raise ValueError(f"unknown control command {command!r}")
+
+    def sync(self) -> float:
+        """Every event the twin emitted before this call is in the log (the twin logs
+        under the lock it answers the host under); returns its simulated time."""
+        return float(self._pty.control(lambda fw: fw.time))  # type: ignore[arg-type]
 
     def reset(self) -> None:
         self._pty.control(lambda fw: fw.reset("external"))

@@ -1,5 +1,7 @@
 #include "irdecode.h"
 
+#include "camera.h"
+
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -76,6 +78,8 @@ static void finish_frame(int complete)
 		event_emit(repeat ? "ir_frame" : "shutter",
 			   "\"count\":%llu,\"repeat\":%s,\"durations_us\":[%s],\"errors_us\":[%s],\"carrier_hz\":%.1f",
 			   (unsigned long long)sim.shutters, repeat ? "true" : "false", durations, errors, carrier);
+		if (!repeat)
+			camera_trigger(); /* the camera acts on the first frame it decodes */
 		ir.last_frame_end = ir.last_mark_end;
 		ir.have_frame = 1;
 	}

@@ -6,7 +6,7 @@
  *                      [--realtime] [--max-seconds S] [--profile-vector N] FIRMWARE.elf
  * Control commands are read from stdin, one per line (EOF ends the run):
  *   reset | stall AXIS FRACTION | endstop LABEL open|closed|normal |
- *   uart corrupt RATE | uart drop RATE | realtime 0|1 | status | quit
+ *   uart corrupt RATE | uart drop RATE | realtime 0|1 | status | sync | quit
  */
 #include <errno.h>
 #include <fcntl.h>
@@ -19,6 +19,7 @@
 
 #include "sim_avr.h"
 #include "sim_elf.h"
+#include "camera.h"
 #include "drivers.h"
 #include "irdecode.h"
 #include "profile.h"
@@ -119,6 +120,8 @@ static void run_control(char *line)
 		sim.quit = 1;
 	} else if (strcmp(a, "status") == 0) {
 		emit_summary("status");
+	} else if (strcmp(a, "sync") == 0 && n == 1) {
+		/* nothing to do: the acknowledgement below follows every earlier event */
 	} else if (strcmp(a, "realtime") == 0 && n == 2) {
 		sim.realtime = atoi(b);
 	} else if (strcmp(a, "stall") == 0 && n == 3 && strlen(b) == 1 && drivers_axis(b[0])) {
@@ -230,7 +233,7 @@ int main(int argc, char **argv)
 	sim.avr->sleep = sleep_hook;
 	sim.avr->log = (int)config_int(&sim.config, "simavr.log", 1);
 
-	if (drivers_init() < 0 || irdecode_init() < 0)
+	if (drivers_init() < 0 || irdecode_init() < 0 || camera_init() < 0)
 		return 2;
 	char port;
 	int bit;
@@ -279,6 +282,7 @@ int main(int argc, char **argv)
 		}
 		serial_bridge_poll();
 		drivers_poll_idle();
+		camera_poll();
 		poll_control();
 		if (sim.halted)
 			usleep(1000); /* nothing runs until a reset: do not spin */
