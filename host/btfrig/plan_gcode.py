@@ -108,28 +108,37 @@ def _move(rig: Rig, steps: dict[str, int], where: str) -> str:
     return "G1 " + " ".join(words)
 
 
+def approach_moves(rig: Rig, previous: dict[str, int], target: dict[str, int], *, where: str) -> list[str]:
+    """The G1 lines from `previous` to `target` (steps by joint id): a joint with backlash
+    that would end moving down first overshoots below the target, then comes up."""
+    overshoot = dict(target)
+    needs = False
+    for joint_id, joint in rig.joints.items():
+        if joint.backlash_deg > 0 and target[joint_id] < previous[joint_id]:
+            # At most backlash_deg below the target: the plan keeps that much room
+            # above the soft limit, and no more.
+            room = math.floor(Fraction(str(joint.backlash_deg)) * joint.steps_per_degree)
+            overshoot[joint_id] = target[joint_id] - room
+            needs = True
+    lines = [_move(rig, overshoot, where + " (backlash overshoot)")] if needs else []
+    lines.append(_move(rig, target, where))
+    return lines
+
+
+def shutter_lines(rig: Rig, *, settle_ms: int | None = None) -> list[str]:
+    """After the joints have stopped: settle and shoot."""
+    settle = round(rig.timing.settle_s * 1000) if settle_ms is None else settle_ms
+    return [f"M240 P{settle}"]
+
+
 def capture_blocks(plan: Plan, rig: Rig, *, settle_ms: int | None = None) -> list[CaptureBlock]:
     """For each capture: (overshoot,) move, wait for motion, settle and shoot."""
-    settle = round(rig.timing.settle_s * 1000) if settle_ms is None else settle_ms
     previous = dict(plan.start_steps)
     blocks = []
     for cap in plan.captures:
-        where = f"capture {cap.index}"
-        lines = []
-        overshoot = dict(cap.steps)
-        needs = False
-        for joint_id, joint in rig.joints.items():
-            if joint.backlash_deg > 0 and cap.steps[joint_id] < previous[joint_id]:
-                # At most backlash_deg below the target: the plan keeps that much room
-                # above the soft limit, and no more.
-                room = math.floor(Fraction(str(joint.backlash_deg)) * joint.steps_per_degree)
-                overshoot[joint_id] = cap.steps[joint_id] - room
-                needs = True
-        if needs:
-            lines.append(_move(rig, overshoot, where + " (backlash overshoot)"))
-        lines.append(_move(rig, cap.steps, where))
+        lines = approach_moves(rig, previous, cap.steps, where=f"capture {cap.index}")
         lines.append("M400")
-        lines.append(f"M240 P{settle}")
+        lines += shutter_lines(rig, settle_ms=settle_ms)
         blocks.append(CaptureBlock(cap.index, lines))
         previous = dict(cap.steps)
     return blocks

@@ -1,0 +1,109 @@
+"""The device a session runs on: a serial port, or a simulated rig the runner starts.
+
+``--device PORT`` is a board on a serial port (``/dev/ttyACM0``, a pty); its camera's
+files arrive in the folder given by ``--frames``. ``--device sim`` starts ``btfrig sim
+serve`` (the twin, or with ``--firmware ELF`` the firmware in simavr) with the dataset's
+rig file and its synthetic camera writing into the dataset's incoming/ folder, and stops
+it when the session ends (or when the runner dies: the simulator is told to stop with
+the runner, so a killed session leaves no simulator behind).
+
+The host package never imports the simulator: the simulator is another process, reached
+through its command line and its pty, as a real rig is.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import signal
+import subprocess
+import sys
+import threading
+from collections import deque
+from pathlib import Path
+
+from btfrig.errors import BtfrigError
+from btfrig.riglink import RigLink
+
+
+class DeviceError(BtfrigError):
+    """The device could not be reached or started."""
+
+
+def device_spec(device: str, *, firmware: str | Path | None = None, frames: str | Path | None = None) -> dict:
+    """What the dataset remembers about its device (JSON-able)."""
+    if device == "sim":
+        spec: dict = {"kind": "sim", "firmware": str(Path(firmware).resolve()) if firmware else None}
+    else:
+        if firmware:
+            raise DeviceError("--firmware goes with --device sim (a real board runs the firmware it was flashed with)")
+        spec = {"kind": "port", "port": device}
+    if frames is not None:
+        spec["frames"] = str(Path(frames).resolve())
+    elif spec["kind"] == "port":
+        raise DeviceError(f"--device {device}: say where the camera's files arrive with --frames DIR")
+    return spec
+
+
+class PortDevice:
+    def __init__(self, spec: dict) -> None:
+        self.spec = spec
+        self.frames_dir = Path(spec["frames"])
+
+    def connect(self) -> RigLink:
+        return RigLink(self.spec["port"])
+
+    def close(self) -> None:
+        pass
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+class SimDevice:
+    """`btfrig sim serve` in a child process, its camera writing into `frames_dir`."""
+
+    def __init__(self, spec: dict, *, rig_file: Path, frames_dir: Path, extra_args: list[str] | None = None) -> None:
+        self.spec = spec
+        self.frames_dir = Path(spec.get("frames") or frames_dir)
+        which = ["--firmware", spec["firmware"]] if spec.get("firmware") else ["--twin"]
+        argv = [sys.executable, "-m", "btfrig.cli", "sim", "serve", *which, "--rig", str(rig_file),
+                "--camera", str(self.frames_dir), *(extra_args or [])]
+        self.events: deque[dict] = deque(maxlen=200)
+        self._proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                      preexec_fn=_die_with_parent)
+        first = self._proc.stdout.readline().strip()  # type: ignore[union-attr]
+        if not first.startswith("serial: "):
+            self._proc.kill()
+            err = self._proc.communicate()[1].strip().splitlines()
+            raise DeviceError(f"the simulator did not start: {err[-1] if err else first or 'no output'}")
+        self.port = first.removeprefix("serial: ")
+        # The event stream must be read, or the simulator blocks on a full pipe.
+        self._reader = threading.Thread(target=self._drain, name="sim-events", daemon=True)
+        self._reader.start()
+
+    def _drain(self) -> None:
+        for line in self._proc.stdout:  # type: ignore[union-attr]
+            if line.startswith("{"):
+                try:
+                    self.events.append(json.loads(line))
+                except ValueError:
+                    pass
+
+    def connect(self) -> RigLink:
+        if self._proc.poll() is not None:
+            raise DeviceError(f"the simulator has exited (code {self._proc.returncode})")
+        return RigLink(self.port)
+
+    def close(self) -> None:
+        if self._proc.poll() is None:
+            self._proc.terminate()
+            try:
+                self._proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                self._proc.kill()
+                self._proc.wait()

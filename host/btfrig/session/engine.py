@@ -1,0 +1,768 @@
+"""The run engine: it does what a plan says, and survives what goes wrong.
+
+The plan says *what* (poses, in order); the engine does it (Bluesky's plan / RunEngine
+split). One run of the engine:
+
+1. connects, pushes the rig file's settings and checks them back (M503), homes
+   (a fresh session zeroes the turntable where it stands; a resumed one sets it from
+   the journal), switches the light;
+2. for each shot not yet stored: moves (approaching from below), checks the `M114`
+   counts are exactly the plan's, settles and shoots; the frame is matched when it
+   arrives (order, then camera capture time), checked (rawpy decodes it), hashed and
+   moved into the dataset, while the rig already moves on. At most
+   `camera.buffer_frames` shots wait for their frames, as a DSLR's buffer allows;
+3. at the end: checks for lost steps at the home switches, takes the end darks,
+   switches the light off.
+
+Every state change is an event (btfrig.session.events), appended to the journal
+(fsynced) before the engine acts on it, then offered to subscribers. A fault
+(btfrig.session.faults) pauses the engine with a message; `resume()` goes on (homing
+again first when the fault needs it), `abort()` stops. The dataset is valid at every
+instant: `btfrig session resume` continues from the first shot whose frame is not
+stored and checked.
+
+Threads: `start()` runs the engine in its own thread; `pause`, `resume`, `abort`,
+`status` and `subscribe` may be called from any thread.
+"""
+
+from __future__ import annotations
+
+import collections
+import queue
+import shutil
+import threading
+import time
+import uuid
+from dataclasses import asdict, dataclass, field
+from fractions import Fraction
+from pathlib import Path
+from typing import Callable
+
+import btfrig
+from btfrig.plan_gcode import approach_moves, degrees_for_steps, rig_setup_gcode, shutter_lines, check_rig_settings
+from btfrig.riglink import LinkError, Reply, RigLink
+
+from .dataset import Dataset, SessionState, Shot, plan_shots
+from .events import EventBus, Subscriber, make_event
+from .faults import Fault, SessionAborted, SessionFault
+from .frames import FrameCheck, FrameSource, check_frame
+from .manifest import write_manifest
+
+STATES = ("ready", "running", "pausing", "paused", "complete", "suspended", "aborted", "failed")
+
+
+@dataclass
+class SessionOptions:
+    """How a session runs (all have defaults; the journal records them per run)."""
+
+    darks: int = 2  # dark frames at the start and at the end
+    frame_timeout_s: float = 30.0  # wall seconds a shot may wait for its frame (after the one before it)
+    frame_retries: int = 2  # shots retaken for a missing or corrupt frame before pausing
+    quiet_s: float = 2.0  # after a missing frame: how long no file must arrive before retaking
+    buffer_frames: int | None = None  # default: the rig file's camera.buffer_frames, else 15
+    min_free_bytes: int | None = None  # pause below this free space (default: buffer's worth of frames + 256 MiB)
+    step_check_every: int = 0  # also check for lost steps every N captures (0: at the end only)
+    command_timeout_s: float = 120.0  # longest silence from the board during one command
+    manifest_every_s: float = 2.0  # rewrite dataset.yaml at most this often while running
+    turntable_deg: float | None = None  # resume: where the operator put the turntable (no home switch)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class _Pending:
+    shot: Shot
+    attempt: int
+    fired: float
+
+
+class RunEngine:
+    """Runs a session's dataset on a rig. See the module docstring.
+
+    Parameters
+    ----------
+    dataset : Dataset
+        A created (`Dataset.create`) or existing (`Dataset.open`) dataset.
+    connect : callable
+        Returns a connected `RigLink` (called at the start and after a lost board).
+    frames : FrameSource
+        Where the camera's files appear.
+    device : dict, optional
+        What the journal remembers as the device (btfrig.session.device.device_spec).
+    options : SessionOptions, optional
+    """
+
+    def __init__(self, dataset: Dataset, *, connect: Callable[[], RigLink], frames: FrameSource,
+                 device: dict | None = None, options: SessionOptions | None = None) -> None:
+        self.dataset = dataset
+        self.rig, self.plan = dataset.load()
+        self._connect = connect
+        self.frames = frames
+        self.device = device
+        self.options = options or SessionOptions()
+        records = dataset.records() if dataset.journal_path.exists() else []
+        self._records = records
+        self._state = SessionState.from_records(records)
+        if records:
+            self.options.darks = self._state.darks
+        self.shots = plan_shots(self.plan, darks=self.options.darks)
+        self._shot_by_key = {s.key: s for s in self.shots}
+        cam = self.rig.camera
+        self.buffer_frames = self.options.buffer_frames or int(getattr(cam, "buffer_frames", 15) or 15)
+        self.bus = EventBus()
+        self._lock = threading.RLock()
+        self._wake = threading.Condition(self._lock)
+        self._run_state = "ready"
+        self._pause_reason: str | None = None
+        self._abort = False
+        self._abort_status = "aborted"
+        self._resume_overrides: dict = {}
+        self._fault: Fault | None = None
+        self._link: RigLink | None = None
+        self._needs_homing = True
+        self._outstanding: collections.deque[_Pending] = collections.deque()
+        self._arrivals: "queue.Queue[FrameCheck | BaseException]" = queue.Queue()
+        self._ingest_stop = threading.Event()
+        self._ingest: threading.Thread | None = None
+        self._last_arrival = 0.0
+        self._last_frame: str | None = None
+        self._largest_frame = 0
+        self._started_at: float | None = None
+        self._captures_this_run = 0
+        self._manifest_at = 0.0
+        self._thread: threading.Thread | None = None
+        self._journal = None
+        self.timing = {"link_s": 0.0, "frame_wait_s": 0.0, "run_s": 0.0}
+        self._letters = {jid: j.gcode_axis for jid, j in self.rig.joints.items()}
+        self._shutter_lines = shutter_lines(self.rig)
+
+    # ================================================================== public API
+    def subscribe(self, subscriber: Subscriber) -> Callable[[], None]:
+        """Events from now on go to `subscriber` (a callable or a queue.Queue); returns unsubscribe."""
+        return self.bus.subscribe(subscriber)
+
+    def start(self) -> threading.Thread:
+        """Runs the engine in a new thread; returns the thread."""
+        self._thread = threading.Thread(target=self.run, name="btfrig-session", daemon=True)
+        self._thread.start()
+        return self._thread
+
+    def wait(self, timeout: float | None = None) -> str:
+        """Blocks until the engine thread ends (or timeout); returns the state."""
+        if self._thread is not None:
+            self._thread.join(timeout)
+        return self.state
+
+    @property
+    def state(self) -> str:
+        return self._run_state
+
+    def pause(self, reason: str = "operator") -> None:
+        """Asks the engine to pause after the shot under way (and its frame) is done."""
+        with self._lock:
+            if self._run_state in ("running", "ready"):
+                self._pause_reason = reason
+                self._set_state("pausing")
+            self._wake.notify_all()
+
+    def resume(self, **overrides: object) -> None:
+        """Continues a paused engine. Overrides: turntable_deg (where the operator set the
+        turntable), or any SessionOptions field."""
+        with self._lock:
+            self._resume_overrides = dict(overrides)
+            self._pause_reason = None
+            if self._run_state in ("paused", "pausing"):
+                self._set_state("running")
+            self._wake.notify_all()
+
+    def abort(self) -> None:
+        """Ends the session as soon as the command under way has ended (exit status
+        "aborted"). The dataset stays valid; `btfrig session resume` can still continue it."""
+        self._stop_with("aborted")
+
+    def suspend(self) -> None:
+        """Like abort, for an operator who means to resume later (exit status "suspended")."""
+        self._stop_with("suspended")
+
+    def _stop_with(self, status: str) -> None:
+        with self._lock:
+            self._abort = True
+            self._abort_status = status
+            self._wake.notify_all()
+
+    def status(self) -> dict:
+        """A snapshot: state, counts, the current fault, the last frame, times."""
+        with self._lock:
+            stored = sum(1 for s in self.shots if s.key in self._state.stored and s.kind == "capture")
+            total = len(self.plan.captures)
+            elapsed = time.monotonic() - self._started_at if self._started_at else 0.0
+            eta = None
+            if self._captures_this_run and stored < total:
+                eta = elapsed / self._captures_this_run * (total - stored)
+            return {
+                "state": self._run_state,
+                "dataset": str(self.dataset.root),
+                "captures_total": total,
+                "captures_stored": stored,
+                "darks_stored": sum(1 for s in self.shots if s.key in self._state.stored and s.kind == "dark"),
+                "waiting_frames": len(self._outstanding),
+                "last_frame": self._last_frame,
+                "fault": self._fault.as_dict() if self._fault else None,
+                "elapsed_s": round(elapsed, 3),
+                "eta_s": None if eta is None else round(eta, 1),
+                "next_seq": self._state.next_seq,
+            }
+
+    # ================================================================== the run
+    def run(self) -> str:
+        """Runs until complete, aborted or failed (pauses wait inside); returns the state."""
+        self._started_at = time.monotonic()
+        t0 = time.perf_counter()
+        exit_status, reason = "failed", None
+        self._journal = self.dataset.open_journal()
+        try:
+            self._emit("start", dataset_id=self._dataset_id(), software=btfrig.__version__,
+                       plan_sha256=self.dataset.file_sha256("plan.yaml"), rig_sha256=self.rig.sha256,
+                       device=self.device or self._state.device, darks=self.options.darks,
+                       options=self.options.as_dict(), captures=len(self.plan.captures),
+                       resumed=self._state.runs > 0)
+            self._start_ingest()
+            with self._lock:
+                self._set_state("running" if self._run_state == "ready" else self._run_state)
+            while True:
+                try:
+                    self._check_control()
+                    self._prepare()
+                    self._capture_loop()
+                    self._finish()
+                    exit_status = "complete"
+                    break
+                except SessionFault as exc:
+                    self._on_fault(exc.fault)
+                    self._wait_resume()
+        except SessionAborted as exc:
+            exit_status, reason = self._abort_status, str(exc)
+        except Exception as exc:  # anything unforeseen: say what, keep the dataset
+            exit_status, reason = "failed", f"{type(exc).__name__}: {exc}"
+            raise
+        finally:
+            self.timing["run_s"] = time.perf_counter() - t0
+            self._shutdown(exit_status, reason)
+        return self._run_state
+
+    # ------------------------------------------------------------------ control
+    def _check_control(self) -> None:
+        with self._lock:
+            if self._abort:
+                raise SessionAborted("aborted by the operator")
+            pausing = self._run_state == "pausing"
+        if pausing:
+            self._drain_frames()
+            self._pause(Fault("operator", f"paused by the operator ({self._pause_reason or 'operator'})"))
+            self._wait_resume()
+
+    def _pause(self, fault: Fault) -> None:
+        with self._lock:
+            self._fault = fault
+            self._set_state("paused")
+        self._emit("paused", code=fault.code, message=fault.message, todo=fault.todo)
+        self._write_manifest(force=True)
+
+    def _wait_resume(self) -> None:
+        with self._lock:
+            while self._run_state == "paused" and not self._abort:
+                self._wake.wait(0.5)
+            if self._abort:
+                raise SessionAborted(f"{self._abort_status} by the operator while paused")
+            overrides, self._resume_overrides = self._resume_overrides, {}
+            self._fault = None
+        for key, value in overrides.items():
+            if not hasattr(self.options, key):
+                raise ValueError(f"resume: unknown option {key!r}")
+            setattr(self.options, key, value)
+        self._emit("resumed", overrides=overrides)
+
+    def _on_fault(self, fault: Fault) -> None:
+        self._emit("fault", code=fault.code, message=fault.message, todo=fault.todo)
+        if fault.needs_homing:
+            self._needs_homing = True
+            if fault.code in ("board_reset", "board_lost"):
+                self._close_link()
+        if fault.code not in ("frame_missing", "frame_corrupt", "disk_full"):
+            self._drain_frames(fault_pending=True)
+        self._pause(fault)
+
+    # ------------------------------------------------------------------ preparing the rig
+    def _prepare(self) -> None:
+        if self._link is not None and not self._needs_homing:
+            return
+        if self._link is None:
+            try:
+                self._link = self._connect()
+            except LinkError as exc:
+                raise SessionFault("board_lost", f"cannot connect to the board: {exc}") from None
+            except OSError as exc:
+                raise SessionFault("board_lost", f"cannot connect to the board: {exc}") from None
+            self._emit("connected", port=self._link.port_name, boot=self._link.boot_lines[:3])
+        else:
+            self._send("M999 S1", allow_stopped=True)  # leave a stopped state (end-stop hit, failed homing)
+        for line in rig_setup_gcode(self.rig):
+            self._send(line)
+        try:
+            check_rig_settings(self.rig, self._send("M503").lines)
+        except btfrig.errors.BtfrigError as exc:
+            raise SessionFault("settings_mismatch", str(exc)) from None
+        self._emit("settings_checked", lines=len(rig_setup_gcode(self.rig)))
+        self._home()
+        self._needs_homing = False
+
+    def _home(self) -> None:
+        s3 = self._turntable_joint()
+        state = self._state
+        if not state.turntable_zeroed:
+            self._send("G28", homing=True)
+            if s3:
+                self._send("G28 Z P", homing=True)
+            zeroed = True
+        else:
+            z_steps = None
+            if s3:
+                z_steps = self._turntable_steps(s3)
+            self._send("G28", homing=True)
+            if s3:
+                deg = degrees_for_steps(z_steps, self.rig.joints[s3].steps_per_degree, where="turntable")
+                self._send(f"G92 {self.rig.joints[s3].gcode_axis}{deg}")
+            zeroed = True
+        self._emit("homed", counts=self._counts(), turntable_zeroed=zeroed)
+
+    def _turntable_joint(self) -> str | None:
+        for jid, joint in self.rig.joints.items():
+            if joint.endstop is None:
+                return jid
+        return None
+
+    def _turntable_steps(self, jid: str) -> int:
+        """Where the switchless joint stands, from the operator or the journal."""
+        joint = self.rig.joints[jid]
+        if self.options.turntable_deg is not None:
+            steps = joint.degrees_to_steps(float(self.options.turntable_deg))
+            self.options.turntable_deg = None
+            self._emit("turntable_set", joint=jid, steps=steps, by="operator")
+            return steps
+        st = self._state
+        if st.moving is not None:
+            before = st.moving.get("from") or {}
+            after = st.moving["to"]
+            crossing = {t.get(jid) for t in st.moving.get("targets", [after])} | {before.get(jid)}
+            if st.board_fault_while_moving and len(crossing - {None}) > 1:
+                raise SessionFault("turntable_unknown",
+                                   f"the board stopped while {jid} ({joint.name}) moved from {before.get(jid)} to "
+                                   f"{after[jid]} steps; it has no home switch")
+            # The host went away (killed, crashed) while the board kept running: the move ended.
+            return int(after[jid])
+        if st.pose is not None and jid in st.pose:
+            return int(st.pose[jid])
+        raise SessionFault("turntable_unknown", f"the journal does not say where {jid} ({joint.name}) stands")
+
+    # ------------------------------------------------------------------ the captures
+    def _capture_loop(self) -> None:
+        since_check = 0
+        while True:
+            self._collect(block=False)
+            self._check_control()
+            shot = self._next_shot(include_end=False)
+            if shot is None:
+                if self._outstanding:
+                    self._collect(block=True)
+                    continue
+                return
+            while len(self._outstanding) >= self.buffer_frames:
+                self._collect(block=True)
+            self._check_disk()
+            self._take(shot)
+            if shot.kind == "capture":
+                since_check += 1
+                if self.options.step_check_every and since_check >= self.options.step_check_every:
+                    self._drain_frames()
+                    self._step_check()
+                    since_check = 0
+
+    def _finish(self) -> None:
+        self._drain_frames()
+        if self._next_shot(include_end=False) is not None:
+            raise SessionFault("frame_missing", "frames are still missing at the end of the session")
+        if any(s.kind == "capture" and s.key not in self._state.stored for s in self.shots):
+            return self._capture_loop()
+        self._step_check()
+        while (shot := self._next_shot(include_end=True)) is not None:
+            self._check_control()
+            self._take(shot)
+            self._drain_frames()
+        self._light(False)
+
+    def _next_shot(self, *, include_end: bool) -> Shot | None:
+        waiting = {p.shot.key for p in self._outstanding}
+        for shot in self.shots:
+            if shot.key in self._state.stored or shot.key in waiting:
+                continue
+            if shot.key.startswith("dark:end:") and not include_end:
+                return None
+            return shot
+        return None
+
+    def _take(self, shot: Shot) -> None:
+        self._light(shot.light)
+        self._move_to(shot)
+        attempt = self._state.attempts.get(shot.key, 0) + 1
+        reply = self._send_lines(self._shutter_lines)
+        count = reply.value("echo:Shutter:")
+        if count is None:
+            raise SessionFault("firmware_error", f"{shot.key}: the firmware did not report a shutter for "
+                                                 f"{self._shutter_lines!r} (lines: {reply.lines[-3:]})")
+        now = time.time()
+        self._outstanding.append(_Pending(shot, attempt, now))
+        self._emit("shutter", capture=shot.capture, shot=shot.key, attempt=attempt, shutter_count=int(count))
+        if shot.kind == "capture":
+            self._captures_this_run += 1
+
+    def _move_to(self, shot: Shot) -> None:
+        pose = self._state.pose
+        if pose == shot.steps:
+            return
+        previous = pose if pose is not None else shot.steps
+        lines = approach_moves(self.rig, previous, shot.steps, where=shot.key)
+        targets = [self._targets_of(line) for line in lines]
+        self._emit("move", capture=shot.capture, shot=shot.key, to=shot.steps, targets=targets,
+                   **{"from": pose})
+        for line in lines:
+            self._send(line)
+        self._send("M400")
+        counts = self._counts()
+        if counts != shot.steps:
+            wrong = [f"{j} {counts.get(j)} (plan {shot.steps[j]})" for j in shot.steps if counts.get(j) != shot.steps[j]]
+            raise SessionFault("stall", f"{shot.key}: step counts after the move differ from the plan: "
+                                        + ", ".join(wrong))
+        self._emit("at_pose", capture=shot.capture, shot=shot.key, counts=counts)
+
+    def _targets_of(self, g1: str) -> dict[str, int]:
+        by_letter = {w[0]: w[1:] for w in g1.split()[1:]}
+        out = {}
+        for jid, joint in self.rig.joints.items():
+            udeg = Fraction(by_letter[joint.gcode_axis])
+            out[jid] = round(udeg * joint.steps_per_degree)
+        return out
+
+    def _light(self, on: bool) -> None:
+        if getattr(self, "_light_on", None) is on:
+            return
+        self._send("M355 S1" if on else "M355 S0")
+        self._light_on = on
+        self._emit("light", on=on)
+
+    def _check_disk(self) -> None:
+        need = self.options.min_free_bytes
+        if need is None:
+            need = self.buffer_frames * max(self._largest_frame, 1 << 20) * 2 + (256 << 20)
+        free = shutil.disk_usage(self.dataset.root).free
+        if free < need:
+            raise SessionFault("disk_full", f"{self.dataset.root}: {free / 2**20:.0f} MiB free, the session keeps "
+                                            f"{need / 2**20:.0f} MiB free for the camera's frames")
+
+    # ------------------------------------------------------------------ lost-step check
+    def _step_check(self) -> None:
+        """Drives each switched joint onto its home switch with soft limits off and reads
+        the count where the firmware stopped (its end-stop hit): with no lost steps that
+        is the switch's count. Then homes that joint again."""
+        hits, wrong = {}, []
+        self._send("M211 S0")
+        try:
+            for jid, joint in self.rig.joints.items():
+                es = joint.endstop
+                if es is None:
+                    continue
+                spd = joint.steps_per_degree
+                if es.home == "min":
+                    expected = int(Fraction(str(es.min_deg)) * spd // 1)
+                    beyond = expected - int(spd * 2)
+                else:
+                    expected = -int(-Fraction(str(es.max_deg)) * spd // 1)
+                    beyond = expected + int(spd * 2)
+                counts_before = self._counts()
+                target = dict(counts_before)
+                target[jid] = beyond
+                self._emit("move", shot=None, to=target, targets=[target], purpose="step_check", **{"from": counts_before})
+                self._send("G1 " + " ".join(
+                    f"{j.gcode_axis}{degrees_for_steps(target[k], j.steps_per_degree, where='step check')}"
+                    for k, j in self.rig.joints.items()))
+                reply = self._send("M400", allow_stopped=True)
+                counts = self._counts()
+                hit = counts[jid]
+                hits[jid] = {"expected": expected, "hit": hit}
+                if not any(f"Endstop hit: {joint.gcode_axis}" in ln for ln in reply.lines):
+                    wrong.append(f"{jid} ran {abs(beyond - expected)} steps past its switch without a hit")
+                elif abs(hit - expected) > 2:
+                    wrong.append(f"{jid} met its switch at count {hit}, {hit - expected:+d} steps from where it is ({expected})")
+                self._send("M999 S1", allow_stopped=True)
+                self._send(f"G28 {joint.gcode_axis}", homing=True)
+                self._state.pose = None
+                self._emit("at_pose", shot=None, counts=self._counts(), purpose="step_check")
+        finally:
+            self._send("M211 S1", allow_stopped=True)
+        self._emit("step_check", ok=not wrong, hits=hits)
+        self._state.pose = self._counts()
+        if wrong:
+            suspect = self._shots_since_reference()
+            self._emit("invalidated", shots=suspect, reason="lost steps")
+            raise SessionFault("stall", "lost steps: " + "; ".join(wrong) + f" ({len(suspect)} shots to retake)")
+
+    def _shots_since_reference(self) -> list[str]:
+        """Stored shots whose shutter fired after the last homing or passing step check."""
+        last_ref = 0
+        for r in self._records:
+            if r.get("type") == "homed" or (r.get("type") == "step_check" and r.get("ok")):
+                last_ref = r["seq"]
+        out = []
+        for r in self._records:
+            if r.get("type") == "shutter" and r["seq"] > last_ref and r["shot"] in self._state.stored:
+                if r["shot"] not in out:
+                    out.append(r["shot"])
+        return out
+
+    # ------------------------------------------------------------------ frames
+    def _start_ingest(self) -> None:
+        # Files left in the dataset's own incoming folder by an earlier run (a crash
+        # before they were matched) belong to no known shot: kept aside, never matched.
+        source = self.frames
+        if Path(source.folder).resolve() == self.dataset.incoming.resolve():
+            for path in sorted(p for p in self.dataset.incoming.iterdir() if p.is_file() and not p.name.startswith(".")):
+                dest = self.dataset.reject(path, "leftover")
+                self._emit("frame_rejected", file=str(dest.relative_to(self.dataset.root)), reason="leftover",
+                           camera_file=path.name)
+        source.start()
+        self._ingest_stop.clear()
+        self._ingest = threading.Thread(target=self._ingest_loop, name="btfrig-frames", daemon=True)
+        self._ingest.start()
+
+    def _ingest_loop(self) -> None:
+        while not self._ingest_stop.is_set():
+            try:
+                paths = self.frames.poll()
+                for p in paths:
+                    self._arrivals.put(check_frame(p))
+            except BaseException as exc:  # handed to the engine thread, which names it
+                self._arrivals.put(exc)
+            self._ingest_stop.wait(0.02)
+
+    def _collect(self, *, block: bool) -> None:
+        """Matches arrived frames; with block, waits for at least one (or a missing-frame timeout)."""
+        t0 = time.perf_counter()
+        while True:
+            try:
+                item = self._arrivals.get(timeout=0.05) if block else self._arrivals.get_nowait()
+            except queue.Empty:
+                if not block:
+                    return
+                self._check_missing()
+                with self._lock:
+                    if self._abort:
+                        raise SessionAborted("aborted by the operator")
+                if not self._outstanding:
+                    break
+                continue
+            self._match(item)
+            if block:
+                break
+        self.timing["frame_wait_s"] += time.perf_counter() - t0
+        while True:  # and whatever else is already there
+            try:
+                self._match(self._arrivals.get_nowait())
+            except queue.Empty:
+                return
+
+    def _match(self, item: FrameCheck | BaseException) -> None:
+        if isinstance(item, BaseException):
+            raise SessionFault("frame_corrupt", f"reading the camera's folder {self.frames.folder} failed: {item}")
+        check = item
+        self._last_arrival = time.monotonic()
+        hw = self._state.capture_high_water
+        if check.capture_ts is not None and hw is not None and check.capture_ts <= hw:
+            return self._reject(check, "stale", None)
+        if not self._outstanding:
+            return self._reject(check, "unexpected", None)
+        pending = self._outstanding.popleft()
+        shot = pending.shot
+        if not check.decodes:
+            dest = self._reject(check, "corrupt", shot, emit=False)
+            self._emit("frame_corrupt", capture=shot.capture, shot=shot.key, attempt=pending.attempt,
+                       file=str(dest.relative_to(self.dataset.root)), error=check.error, sha256=check.sha256,
+                       capture_ts=check.capture_ts)
+            if self._state.attempts.get(shot.key, 0) > self.options.frame_retries:
+                raise SessionFault("frame_corrupt", f"{shot.key}: {self._state.attempts[shot.key]} frames in a row "
+                                                    f"do not decode ({check.error})")
+            return
+        dest = self.dataset.store(check.path, shot.store_as)
+        self.frames.forget(check.path)
+        self._largest_frame = max(self._largest_frame, check.size)
+        self._last_frame = dest.name
+        self._emit("frame_stored", capture=shot.capture, shot=shot.key, attempt=pending.attempt,
+                   file=str(dest.relative_to(self.dataset.root)), sha256=check.sha256, bytes=check.size,
+                   camera_file=check.path.name, capture_time=check.capture_time, capture_ts=check.capture_ts,
+                   width=check.width, height=check.height, wait_s=round(time.time() - pending.fired, 3))
+
+    def _reject(self, check: FrameCheck, reason: str, shot: Shot | None, *, emit: bool = True) -> Path:
+        dest = self.dataset.reject(check.path, reason)
+        self.frames.forget(check.path)
+        if emit:
+            self._emit("frame_rejected", capture=shot.capture if shot else None, shot=shot.key if shot else None,
+                       file=str(dest.relative_to(self.dataset.root)), reason=reason, camera_file=check.path.name,
+                       capture_ts=check.capture_ts, sha256=check.sha256)
+        return dest
+
+    def _check_missing(self) -> None:
+        if not self._outstanding:
+            return
+        oldest = self._outstanding[0]
+        started = max(oldest.fired, time.time() - (time.monotonic() - self._last_arrival)) if self._last_arrival else oldest.fired
+        if time.time() - started < self.options.frame_timeout_s:
+            return
+        # The camera missed a shutter, or stopped. Files still arriving could belong to
+        # any of the waiting shots: none is matched; all are retaken.
+        waiting = list(self._outstanding)
+        self._outstanding.clear()
+        quiet_until = time.monotonic() + self.options.quiet_s
+        while time.monotonic() < quiet_until:
+            try:
+                item = self._arrivals.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            if isinstance(item, BaseException):
+                continue
+            self._reject(item, "ambiguous", None)
+            quiet_until = time.monotonic() + self.options.quiet_s
+        worst = None
+        for p in waiting:
+            self._emit("frame_missing", capture=p.shot.capture, shot=p.shot.key, attempt=p.attempt,
+                       timeout_s=self.options.frame_timeout_s, first=p is waiting[0])
+            if self._state.attempts.get(p.shot.key, 0) > self.options.frame_retries:
+                worst = p
+        if worst is not None:
+            raise SessionFault("frame_missing", f"{worst.shot.key}: no frame from the camera within "
+                                                f"{self.options.frame_timeout_s:g} s, {worst.attempt} shots in a row")
+
+    def _drain_frames(self, *, fault_pending: bool = False) -> None:
+        """Waits until every fired shot has its frame (or is found missing)."""
+        while self._outstanding:
+            try:
+                self._collect(block=True)
+            except SessionFault:
+                if not fault_pending:
+                    raise
+                return
+
+    # ------------------------------------------------------------------ the link
+    def _send(self, line: str, *, homing: bool = False, allow_stopped: bool = False) -> Reply:
+        if self._link is None:
+            raise SessionFault("board_lost", f"no link to the board while sending {line!r}")
+        t0 = time.perf_counter()
+        try:
+            reply = self._link.send(line, timeout_s=self.options.command_timeout_s)
+        except LinkError as exc:
+            text = str(exc)
+            self._close_link()
+            if "reset" in text:
+                raise SessionFault("board_reset", f"{text}") from None
+            raise SessionFault("board_lost", text) from None
+        finally:
+            self.timing["link_s"] += time.perf_counter() - t0
+        for err in reply.errors:
+            if "Endstop hit" in err:
+                if allow_stopped:
+                    continue
+                raise SessionFault("endstop_hit", f"{err.removeprefix('Error:')} during {line!r} (line {reply.line_number})")
+            if "Homing failed" in err:
+                raise SessionFault("homing_failed", f"{err.removeprefix('Error:')} ({line!r})")
+            if "Printer stopped" in err and allow_stopped:
+                continue
+            if "Z has no endstop, not homed" in err:
+                continue
+            raise SessionFault("firmware_error", f"the firmware refused {line!r} (line {reply.line_number}): {err}")
+        return reply
+
+    def _send_lines(self, lines: list[str]) -> Reply:
+        """Sends lines; returns the reply of the one that reported the shutter (else the last)."""
+        found = None
+        for line in lines:
+            reply = self._send(line)
+            if reply.value("echo:Shutter:") is not None:
+                found = reply
+        return found or reply
+
+    def _counts(self) -> dict[str, int]:
+        reply = self._send("M114", allow_stopped=True)
+        for ln in reply.lines:
+            if "Count" in ln:
+                from btfrig.riglink import parse_counts
+
+                by_letter = parse_counts(ln)
+                return {jid: by_letter[letter] for jid, letter in self._letters.items()}
+        raise SessionFault("firmware_error", f"M114 gave no Count line: {reply.lines}")
+
+    def _close_link(self) -> None:
+        if self._link is not None:
+            try:
+                self._link.close()
+            finally:
+                self._link = None
+                self._light_on = None
+
+    # ------------------------------------------------------------------ events and shutdown
+    def _emit(self, kind: str, capture: int | None = None, **details: object) -> dict:
+        with self._lock:
+            event = make_event(kind, capture, **details)
+            event["seq"] = self._state.next_seq
+            self._journal.append(event)
+            self._records.append(event)
+            self._state.apply(event)
+        self.bus.publish(event)
+        if kind in ("frame_stored", "paused", "stop", "invalidated"):
+            self._write_manifest(force=kind != "frame_stored")
+        return event
+
+    def _write_manifest(self, *, force: bool) -> None:
+        now = time.monotonic()
+        if not force and now - self._manifest_at < self.options.manifest_every_s:
+            return
+        self._manifest_at = now
+        write_manifest(self.dataset, self.rig, self.plan, self._records)
+
+    def _set_state(self, new: str) -> None:
+        if new != self._run_state:
+            self._run_state = new
+            self._wake.notify_all()
+
+    def _dataset_id(self) -> str:
+        for r in self._records:
+            if r.get("type") == "start" and r.get("dataset_id"):
+                return r["dataset_id"]
+        return str(uuid.uuid4())
+
+    def _shutdown(self, exit_status: str, reason: str | None) -> None:
+        self._ingest_stop.set()
+        if self._ingest is not None:
+            self._ingest.join(timeout=5)
+        if self._link is not None and exit_status != "complete":
+            try:
+                self._link.send("M355 S0", timeout_s=5)  # the light off, whatever happened
+            except Exception:
+                pass
+        self._close_link()
+        self.frames.close()
+        with self._lock:
+            self._run_state = exit_status if exit_status in STATES else "failed"
+            self._wake.notify_all()
+        try:
+            self._emit("stop", exit_status=exit_status, reason=reason,
+                       captures_stored=self.status()["captures_stored"])
+        finally:
+            self._journal.close()
