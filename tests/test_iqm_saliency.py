@@ -1,19 +1,24 @@
-"""Itti-Koch saliency: pop-out targets win, the map's form, bad input."""
+"""Itti-Koch saliency (SaliencyToolbox stages): pop-out targets win, fixations, the map's form, bad input.
+
+Agreement with the toolbox itself is checked in tests/test_iqm_agreement.py.
+"""
 
 import numpy as np
 import pytest
 
 from btfrig.iqm import saliency
-from btfrig.iqm.saliency import saliency_maps
+from btfrig.iqm.saliency import fixations, saliency_maps
 from btfrig.iqm.stimuli import bright_spot, red_among_green, tilted_among_vertical
 
-# Maps live at pyramid level 4 (16 px per sample) and are brought back to full size, so
-# the maximum lands within about one level-4 sample of the target's centre.
-HIT_RADIUS = 20
+# Maps live at pyramid level 5 (16 px per cell); the maximum lands within about one cell
+# (plus the pyramid's half-sample offsets) of the target's centre.
+HIT_RADIUS = 24
 
 
-def argmax(image):
-    return np.unravel_index(int(np.argmax(image)), image.shape)
+def argmax(image, cell=(1.0, 1.0)):
+    """Image coordinates of the centre of the map's largest cell."""
+    r, c = np.unravel_index(int(np.argmax(image)), image.shape)
+    return ((r + 0.5) * cell[0], (c + 0.5) * cell[1])
 
 
 def distance(a, b):
@@ -24,16 +29,31 @@ def distance(a, b):
 def test_red_disc_among_green_ones_pops_out(target):
     image, centre = red_among_green(target=target)
     maps = saliency_maps(image)
-    assert distance(argmax(maps.saliency), centre) < HIT_RADIUS
-    assert distance(argmax(maps.colour), centre) < HIT_RADIUS
+    assert distance(argmax(maps.saliency, maps.cell), centre) < HIT_RADIUS
+    assert distance(argmax(maps.colour, maps.cell), centre) < HIT_RADIUS
+    assert distance(fixations(image, 1)[0], centre) < HIT_RADIUS
 
 
 @pytest.mark.parametrize("target", [(3, 4), (5, 8)])
 def test_tilted_bar_among_vertical_ones_pops_out(target):
     image, centre = tilted_among_vertical(target=target)
     maps = saliency_maps(image)
-    assert distance(argmax(maps.saliency), centre) < HIT_RADIUS
-    assert distance(argmax(maps.orientation), centre) < HIT_RADIUS
+    assert distance(argmax(maps.saliency, maps.cell), centre) < HIT_RADIUS
+    assert distance(argmax(maps.orientation, maps.cell), centre) < HIT_RADIUS
+    assert not maps.colour.any()  # a grey image has no colour feature
+
+
+def test_fixations_visit_the_targets_in_order_of_salience_and_do_not_repeat():
+    image = np.full((512, 512), 40, np.uint8)
+    image[80:112, 80:112] = 250
+    image[380:412, 300:332] = 170
+    image[300:332, 60:92] = 110
+    first, second, third = fixations(image, 3)
+    assert distance(first, (96, 96)) < HIT_RADIUS
+    assert distance(second, (396, 316)) < HIT_RADIUS
+    assert distance(third, (316, 76)) < HIT_RADIUS
+    with pytest.raises(ValueError, match="count"):
+        fixations(image, 0)
 
 
 @pytest.mark.parametrize("normalization", ["maxima", "iterative"])

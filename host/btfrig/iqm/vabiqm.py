@@ -77,7 +77,7 @@ def vabiqm(
     saliency_range: tuple[float, float] = (0.5, 1.0),
     location_map=None,
     margin: int | None = None,
-    normalization: str = "maxima",
+    normalization: str = "iterative",
     levels: int | None = None,
     orientations: int = 4,
     beta: float = 3.5,
@@ -101,7 +101,7 @@ def vabiqm(
     margin : int, optional
         Pixels added around each selected region before the VDP runs on it; default
         3 x the sampling step of the coarsest band (96 px at the thesis's 44 px/deg).
-    normalization : {"maxima", "iterative"}, default "maxima"
+    normalization : {"iterative", "maxima"}, default "iterative"
         Saliency map normalisation, see `saliency`.
     levels, orientations, beta, masking_slope, sensitivity_scale, field_deg
         VDP parameters, see `vdp`; `levels` defaults to what the whole image allows,

@@ -1,0 +1,95 @@
+"""Our metrics against the reference numbers in tests/data/iqm-peers/ (HDR-VDP-3.0.7 and
+SaliencyToolbox 2.3; that folder's README says how they were computed).
+
+Used by tests/test_iqm_agreement.py (which asserts the figures) and by
+docs/figures/make_iqm_agreement.py (which draws and tabulates them for docs/iqm.md).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from btfrig.iqm.saliency import saliency_maps
+
+PEERS = Path(__file__).resolve().parent / "data" / "iqm-peers"
+CONSPICUITY = (("Color", "colour"), ("Intensities", "intensity"), ("Orientations", "orientation"))
+
+
+def read_jsonl(name: str) -> list[dict]:
+    path = PEERS / name
+    rows = []
+    for number, line in enumerate(path.read_text().splitlines(), 1):
+        if line.strip():
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError as error:
+                raise ValueError(f"{path}:{number}: not JSON ({error.msg})") from None
+    return rows
+
+
+def read_csv(relative: str) -> np.ndarray:
+    return np.loadtxt(PEERS / relative, delimiter=",", ndmin=2)
+
+
+def read_image(relative: str) -> np.ndarray:
+    """A PNG of the set as stored: grey (H, W) or RGB (H, W, 3), uint8."""
+    path = PEERS / relative
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise ValueError(f"{path}: not a readable image")
+    return image if image.ndim == 2 else np.ascontiguousarray(image[:, :, 2::-1])
+
+
+def pearson(a: np.ndarray, b: np.ndarray) -> float:
+    a, b = np.ravel(a).astype(np.float64), np.ravel(b).astype(np.float64)
+    if a.std() == 0 or b.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+def spearman(a, b) -> float:
+    def ranks(values):
+        values = np.asarray(values, np.float64)
+        order = np.argsort(values, kind="stable")
+        out = np.empty(len(values))
+        out[order] = np.arange(len(values))
+        for value in np.unique(values):  # ties share their mean rank
+            tied = values == value
+            out[tied] = out[tied].mean()
+        return out
+    return pearson(ranks(a), ranks(b))
+
+
+@dataclass(frozen=True)
+class SaliencyAgreement:
+    id: str
+    map_r: float
+    conspicuity_r: dict  # toolbox feature name -> r (absent for the grey image's colour)
+    ours_first: tuple[int, int]  # map cell (row, col), 0-based
+    theirs_first: tuple[int, int]
+
+    @property
+    def first_distance(self) -> int:
+        """Distance in map cells (Chebyshev: 1 = one of the 8 neighbours)."""
+        return max(abs(self.ours_first[0] - self.theirs_first[0]), abs(self.ours_first[1] - self.theirs_first[1]))
+
+
+def saliency_agreement() -> list[SaliencyAgreement]:
+    out = []
+    for row in read_jsonl("stb.jsonl"):
+        maps = saliency_maps(read_image(row["image"]))
+        theirs = read_csv(row["map_csv"])
+        if theirs.shape != maps.saliency.shape:
+            raise ValueError(f"{row['map_csv']}: {theirs.shape} map, ours is {maps.saliency.shape}")
+        conspicuity = {name: pearson(getattr(maps, ours), read_csv(row["conspicuity_csv"][name]))
+                       for name, ours in CONSPICUITY if name in row["conspicuity_csv"]}
+        first = np.unravel_index(int(np.argmax(maps.saliency)), maps.saliency.shape)
+        theirs_first = tuple(int(v) - 1 for v in row["winners_map_rowcol_1based"][0])
+        out.append(SaliencyAgreement(row["id"], pearson(maps.saliency, theirs), conspicuity,
+                                     (int(first[0]), int(first[1])), theirs_first))
+    return out
