@@ -60,7 +60,7 @@ class Served:
 
 def test_the_scene_command_switches_what_the_camera_renders(tmp_path: Path) -> None:
     raw_dir = tmp_path / "raw"
-    served = Served(["--twin", "--camera", str(raw_dir)])
+    served = Served(["--twin", "--control", "--camera", str(raw_dir)])
     try:
         with RigLink(served.port) as link:
             assert link.send("M355 S1").errors == []

@@ -6,7 +6,7 @@ camera directory, every shutter event becomes a RAW file written there by the sy
 camera, posed from the motors' physical positions at that moment, as a tethered camera
 drops files into a folder the host watches.
 
-Control commands come on stdin, one per line (docs/simulator.md): the rig's faults
+With `--control`, control commands come on stdin, one per line (docs/simulator.md): the rig's faults
 (`reset`, `stall`, `endstop`, `uart`), `status`, `sync`, and `scene ...`, which changes what the
 camera renders (the sample, a calibration target, the lens cap). Each gets an `ack` event.
 """
@@ -221,7 +221,7 @@ RIG_CONTROL = ("reset", "stall", "endstop", "uart")
 
 
 def serve(*, firmware: Path | None, rig_path: Path | None, camera_dir: Path | None, realtime: bool = False,
-          speed: float = 1.0, out: TextIO = sys.stdout, control_in: TextIO | None = sys.stdin,
+          speed: float = 1.0, out: TextIO = sys.stdout, control_in: TextIO | None = None,
           stop: threading.Event | None = None) -> int:
     """`btfrig sim serve`: `serial: PATH` first, then one JSON line per event; control
     commands are read from `control_in` one per line (its end stops nothing)."""

@@ -27,6 +27,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="write a synthetic RAW (DNG) into DIR at every shutter event")
     s.add_argument("--realtime", action="store_true", help="simavr: run at real time instead of as fast as possible")
     s.add_argument("--speed", type=float, default=1.0, help="twin: simulated seconds per wall second while idle")
+    s.add_argument("--control", action="store_true",
+                   help="read control commands from stdin, one per line (scene, sync, status, reset, stall, "
+                        "endstop, uart; docs/simulator.md); each is answered by an `ack` event")
     s.set_defaults(func=run)
 
 
@@ -38,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
         return 1
     try:
         return serve(firmware=args.firmware, rig_path=args.rig, camera_dir=args.camera,
-                     realtime=args.realtime, speed=args.speed)
+                     realtime=args.realtime, speed=args.speed, control_in=sys.stdin if args.control else None)
     except BtfrigError as exc:
         print(f"btfrig sim: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1
