@@ -12,51 +12,15 @@ import json
 import subprocess
 import tempfile
 import threading
-import time
 from pathlib import Path
 from typing import Callable
 
-from btfrig.errors import BtfrigError
-
+from .eventlog import EventLog, SimulatorError
 from .rigmodel import RigModel, harness_settings, rig_model
 
 HARNESS = Path(__file__).resolve().parents[1] / "simavr" / "build" / "btfrig-simavr"
 # TIMER1_COMPA on the ATmega2560: the firmware's step interrupt (see docs/simulator.md).
 STEP_ISR_VECTOR = 17
-
-
-class SimulatorError(BtfrigError):
-    """The simulator could not start or stopped unexpectedly."""
-
-
-class EventLog:
-    """The events seen so far, with a way to wait for one."""
-
-    def __init__(self) -> None:
-        self.events: list[dict] = []
-        self._cond = threading.Condition()
-
-    def append(self, ev: dict) -> None:
-        with self._cond:
-            self.events.append(ev)
-            self._cond.notify_all()
-
-    def of(self, kind: str) -> list[dict]:
-        with self._cond:
-            return [e for e in self.events if e["ev"] == kind]
-
-    def wait_for(self, pred: Callable[[dict], bool], timeout_s: float = 10.0, start: int = 0) -> dict:
-        deadline = time.monotonic() + timeout_s
-        with self._cond:
-            while True:
-                for e in self.events[start:]:
-                    if pred(e):
-                        return e
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    raise SimulatorError(f"no matching simulator event within {timeout_s:g} s; "
-                                         f"last: {self.events[-3:]}")
-                self._cond.wait(left)
 
 
 def startup_failure(first_line: str, stderr: str) -> str:

@@ -1,5 +1,5 @@
 """The Python twin of the rig and its firmware (docs/firmware-protocol.md, docs/simulator.md)."""
 
-from .firmware import FirmwareTwin
+from .machine import FirmwareTwin
 
 __all__ = ["FirmwareTwin"]

@@ -1,86 +1,497 @@
-"""The rig's mechanics around the twin firmware: motors, switches and the faults.
+"""The firmware twin: docs/firmware-protocol.md spoken byte for byte, on simulated time.
 
-Physical motor positions are kept apart from the firmware's step counts, as on the real
-rig: a stalled motor drops steps, so the counts and the joint disagree, and only the
-switches tell the truth. The switch thresholds come from btfrig_sim.rigmodel, the same
-integers the simavr harness gets, so both simulators close a switch on the same step.
+`FirmwareTwin` takes the bytes a host writes (`feed`) and returns what the firmware would
+print (`read`). It mirrors firmware/src/core/machine.cpp (lines in, queue, dispatch, the
+waits, the planner queue), with the command groups in their own modules as in the
+firmware (commands_motion, commands_io, commands_settings, homing): the same replies and
+errors, the same integer arithmetic, the same G-code position (`position_udeg`) and plan
+(`planned_steps`) kept apart from the live step counts. Waiting (M400, G4, G28, M240, a
+full planner) moves the simulated clock forward in closed form instead of sleeping, so a
+whole session's motion is computed in a blink while busy messages, end-stop stops and
+shutter events land at their simulated times.
+
+The commands use the public surface below (println, emit, wait_until, wait_motion,
+queue_move, settle_motion, sync_to_steppers, ratio_changed, enter_stopped, ratio,
+feed_deg_s, switch_triggered, set_homing, homing_hit) and the state the firmware keeps
+in machine_detail::State (settings, position_udeg, planned_steps, counts, relative,
+feed_udeg_min, stopped, homed, shutter_count, light). The event log uses the simavr
+harness's schema ({"t", "ev", "steps", ...}).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Callable
 
-from btfrig_sim.rigmodel import AxisModel
+from btfrig_sim.rigmodel import AXIS_ORDER, SWITCH_LABELS, RigModel, power_up_steps, rig_model
 
-STUCK_NONE, STUCK_OPEN, STUCK_CLOSED = 0, 1, 2
+from . import commands_io, commands_motion, commands_settings
+from .config import BUSY_INTERVAL_S, DEFAULT_FEED_UDEG_MIN, FIRMWARE_VERSION, MIN_STEP_RATE, PLANNER_BLOCKS, STEP_TICK_HZ
+from .emergency import KILL, QUICK_STOP, EmergencyParser, caught_on_arrival
+from .gcode import Command, ParseStatus, parse_gcode
+from .lineproto import LineReader, LineState, LineStatus, frame_line
+from .mechanics import STUCK_CLOSED, STUCK_NONE, STUCK_OPEN, Motor
+from .motion import Block, plan_block
+from .settings import Settings, default_settings
+from .stepmath import MICRO, StepRatio, steps_to_udeg
+
+ALLOWED_WHEN_STOPPED = {105, 110, 114, 115, 119, 503, 999}
+RESET_CAUSES = {"power-up": "Power-up", "external": "External Reset", "dtr": "External Reset",
+                "watchdog": "Watchdog Reset", "brown-out": "Brown-out Reset"}
 
 
-@dataclass
-class Motor:
-    model: AxisModel
-    position: int = 0          # physical microsteps from joint zero
-    stall_fraction: float = 0.0
-    stall_accumulator: float = 0.0
-    steps_seen: int = 0
-    steps_dropped: int = 0
-    stuck: dict[str, int] = field(default_factory=lambda: {"min": STUCK_NONE, "max": STUCK_NONE})
+class _Abort(Exception):
+    """A wait was cut short (end-stop hit, M112, M410): the command gives up."""
 
-    def switch_closed(self, side: str) -> bool:
-        """The switch as its pin would read it (stuck faults included)."""
-        threshold = self.model.min_steps if side == "min" else self.model.max_steps
-        if threshold is None:
-            return False
-        stuck = self.stuck[side]
-        if stuck == STUCK_OPEN:
-            return False
-        if stuck == STUCK_CLOSED:
-            return True
-        return self.position <= threshold if side == "min" else self.position >= threshold
 
-    def _physical_step(self) -> int:
-        """0 if the stall fault swallows this step, else 1 (same arithmetic as the harness)."""
-        self.steps_seen += 1
-        if self.stall_fraction > 0:
-            self.stall_accumulator += self.stall_fraction
-            if self.stall_accumulator >= 1.0:
-                self.stall_accumulator -= 1.0
-                self.steps_dropped += 1
-                return 0
-        return 1
+class FirmwareTwin:
+    """The rig firmware's behaviour, driven by bytes in and bytes out."""
 
-    def step(self, n: int) -> None:
-        """Commands n steps (signed); the motor follows, minus stalled ones."""
-        if n == 0:
-            return
-        sign = 1 if n > 0 else -1
-        if self.stall_fraction <= 0:
-            self.steps_seen += abs(n)
-            self.position += n
-            return
-        for _ in range(abs(n)):
-            self.position += sign * self._physical_step()
+    def __init__(self, model: RigModel | None = None, *, start_steps: dict[str, int] | None = None,
+                 event_sink: Callable[[dict], None] | None = None) -> None:
+        self.model = model or rig_model()
+        start = start_steps if start_steps is not None else power_up_steps(self.model)
+        self.motors = [Motor(a, position=start.get(a.letter, 0)) for a in self.model.axes]
+        self.has_endstop = [a.min_steps is not None for a in self.model.axes]
+        self.home_dir = []
+        for a in self.model.axes:
+            j = self.model.rig.joints[a.joint]
+            self.home_dir.append(0 if j.endstop is None else (-1 if j.endstop.home == "min" else 1))
+        self.time = 0.0
+        self.events: list[dict] = []
+        self._event_sink = event_sink
+        self._out: list[str] = []
+        self.shutters_total = 0       # shutter events the camera saw (survives resets)
+        self.light_on = False
+        self.eeprom: Settings | None = None  # blank EEPROM: the firmware boots on defaults
+        self.corrupt_rate = 0.0
+        self.drop_rate = 0.0
+        self.rx_bytes = 0
+        self.set_uart_seed(1)
+        self.blocks: list[Block] = []
+        self.counts = [0, 0, 0, 0]
+        self._boot("power-up")
 
-    def steps_until_closed(self, direction: int, limit: int) -> int | None:
-        """How many commanded steps (at most `limit`) in `direction` are taken before
-        the switch on that side reads closed; 0 if it already does; None if it never
-        closes within limit. Does not move the motor."""
-        side = "max" if direction > 0 else "min"
-        if self.switch_closed(side):
-            return 0
-        threshold = self.model.max_steps if side == "max" else self.model.min_steps
-        if threshold is None or self.stuck[side] == STUCK_OPEN:
-            return None
-        distance = abs(threshold - self.position)
-        if self.stall_fraction <= 0:
-            return distance if distance <= limit else None
-        # With a stall, replay the accumulator without touching the real one.
-        acc, moved = self.stall_accumulator, 0
-        for m in range(1, limit + 1):
-            acc += self.stall_fraction
-            if acc >= 1.0:
-                acc -= 1.0
-            else:
-                moved += 1
-            if moved >= distance:
+    # ------------------------------------------------------------------ plumbing
+    def emit(self, event: str, **extra: object) -> None:
+        ev = {"t": round(self.time, 7), "ev": event, **extra,
+              "steps": {m.model.letter: m.position for m in self.motors}}
+        self.events.append(ev)
+        if self._event_sink:
+            self._event_sink(ev)
+
+    def println(self, text: str) -> None:
+        self._out.append(text + "\n")
+
+    def read(self) -> bytes:
+        """Everything printed since the last read."""
+        data = "".join(self._out).encode("latin-1")
+        self._out.clear()
+        return data
+
+    # ------------------------------------------------------------------ boot and reset
+    def _boot(self, cause: str) -> None:
+        self.settings = (self.eeprom or default_settings(self.model)).copy()
+        self.position_udeg = [0, 0, 0, 0]
+        self.planned_steps = [0, 0, 0, 0]
+        self.counts = [0, 0, 0, 0]
+        self.blocks = []
+        self.relative = False
+        self.feed_udeg_min = DEFAULT_FEED_UDEG_MIN
+        self.stopped = False
+        self.homed = 0
+        self.shutter_count = 0
+        self.light = False
+        self.line_state = LineState()
+        self.reader = LineReader()
+        self.emergency = EmergencyParser()
+        self.quick_stops_ahead = 0
+        self._pending_hit: tuple[float, int, list[int], Block] | None = None
+        self._homing = False
+        self._homing_hit = False
+        self._busy_last = 0.0
+        self._waiting = False
+        if self.light_on:
+            self.light_on = False
+            self.emit("light", on=False)
+        self.emit("reset", cause=cause)
+        self.println("start")
+        self.println("echo:" + RESET_CAUSES.get(cause, "External Reset"))
+        self.println(f"echo:btfrig firmware {FIRMWARE_VERSION}; rig defaults {self.model.rig.name}")
+
+    def reset(self, cause: str = "external") -> None:
+        """A board reset: motion stops where it is, RAM is lost, the EEPROM stays."""
+        self.settle_motion(self.time)
+        self.blocks = []
+        self._out.clear()
+        self._boot(cause)
+
+    # ------------------------------------------------------------------ faults
+    def set_uart_seed(self, seed: int) -> None:
+        self._prng = (seed * 0x9E3779B97F4A7C15 + 1) & (2**64 - 1)
+
+    def _prng_unit(self) -> float:
+        """xorshift64*, the same sequence as the harness's, so a fault run repeats exactly."""
+        x = self._prng
+        x ^= x >> 12
+        x ^= (x << 25) & (2**64 - 1)
+        x ^= x >> 27
+        self._prng = x
+        return (((x * 2685821657736338717) & (2**64 - 1)) >> 11) / 9007199254740992.0
+
+    def set_stall(self, letter: str, fraction: float) -> None:
+        self.settle_motion(self.time)
+        m = self._motor(letter)
+        m.stall_fraction = min(1.0, max(0.0, fraction))
+        m.stall_accumulator = 0.0
+        self._replan_hit()
+
+    def set_endstop(self, label: str, state: str) -> None:
+        """label as in M119 (x_min, a_max); state open | closed | normal."""
+        stuck = {"normal": STUCK_NONE, "open": STUCK_OPEN, "closed": STUCK_CLOSED}[state]
+        for m in self.motors:
+            for side in ("min", "max"):
+                if (f"{SWITCH_LABELS[m.model.letter]}_{side}" == label
+                        and getattr(m.model, f"{side}_steps") is not None):
+                    self.settle_motion(self.time)
+                    m.stuck[side] = stuck
+                    self._replan_hit()
+                    return
+        raise KeyError(f"no end-stop switch {label!r} on this rig")
+
+    def _motor(self, letter: str) -> Motor:
+        for m in self.motors:
+            if m.model.letter == letter:
                 return m
-        return None
+        raise KeyError(f"no axis {letter!r}")
+
+    # ------------------------------------------------------------------ bytes in
+    def feed(self, data: bytes) -> None:
+        for b in data:
+            self.rx_bytes += 1
+            if self.drop_rate > 0 and self._prng_unit() < self.drop_rate:
+                self.emit("uart_fault", kind="drop", byte=b, index=self.rx_bytes - 1)
+                continue
+            if self.corrupt_rate > 0 and self._prng_unit() < self.corrupt_rate:
+                flipped = b ^ (1 << int(self._prng_unit() * 7))
+                self.emit("uart_fault", kind="corrupt", byte=b, to=flipped, index=self.rx_bytes - 1)
+                b = flipped
+            caught = self.emergency.feed(chr(b))
+            if caught & KILL:
+                self._kill()
+            if caught & QUICK_STOP:
+                self.quick_stops_ahead += 1
+                self._quick_stop()
+            done = self.reader.feed(chr(b))
+            if done is not None:
+                self._take_line(*done)
+
+    def idle_until(self, t: float) -> None:
+        """Lets simulated time pass with no command running (motion goes on)."""
+        if t > self.time:
+            try:
+                self._advance(t)
+            except _Abort:
+                pass
+
+    # ------------------------------------------------------------------ lines
+    def _take_line(self, line: str, too_long: bool) -> None:
+        self._handle_events()
+        caught = caught_on_arrival(line)
+        if self.quick_stops_ahead:
+            if not caught & QUICK_STOP:
+                # Received before the M410: dropped unanswered, its number still counts.
+                frame_line(line, too_long, self.line_state)
+                return
+            self.quick_stops_ahead -= 1
+        status, cmd = frame_line(line, too_long, self.line_state)
+        if status is LineStatus.EMPTY:
+            return
+        if status is LineStatus.TOO_LONG:
+            self.println("Error:Line too long")
+            self.println("ok")
+            return
+        if status is not LineStatus.COMMAND:
+            self.println(f"Error:{status.value}, Last Line: {self.line_state.last_n}")
+            self.println(f"Resend: {self.line_state.last_n + 1}")
+            self.println("ok")
+            return
+        if _is_code(cmd, "M112"):
+            if not caught & KILL:
+                self._kill()  # hidden from the byte parser, e.g. behind a ( ) comment
+            self.println("ok")
+            return
+        if _is_code(cmd, "M410"):
+            if not caught & QUICK_STOP:
+                self._quick_stop()
+            self.println("ok")
+            return
+        self._execute(cmd)
+
+    def _execute(self, cmd: str) -> None:
+        if not cmd:  # a numbered empty line
+            self.println("ok")
+            return
+        result, c = parse_gcode(cmd)
+        if result.status is ParseStatus.BAD_NUMBER:
+            self.println(f'Error:Bad number for {result.bad_letter}: "{result.bad_text}"')
+            self.println("ok")
+            return
+        if result.status is ParseStatus.BAD_WORD:
+            self.println(f'Error:Bad word: "{result.bad_text}"')
+            self.println("ok")
+            return
+        ok = result.status is ParseStatus.OK
+        if ok and self.stopped and not (c.letter == "M" and c.code in ALLOWED_WHEN_STOPPED):
+            self.println("Error:Printer stopped due to errors. Fix the error and use M999 to restart.")
+            self.println("ok")
+            return
+        if ok and c.letter == "M" and c.code == 105:
+            self.println("ok T:0")
+            return
+        self._busy_last = self.time
+        handler = HANDLERS.get((c.letter, c.code)) if ok else None
+        if handler is None:
+            self.println(f'echo:Unknown command: "{cmd}"')
+        else:
+            try:
+                handler(self, c)
+            except _Abort:
+                pass
+        self.println("ok")
+
+    # ------------------------------------------------------------------ events
+    def _handle_events(self) -> None:
+        """An end-stop hit whose time has come is reported (as the main loop does)."""
+        hit = self._pending_hit
+        if hit is not None and hit[0] <= self.time:
+            self._take_hit()
+
+    def _kill(self) -> None:
+        self._stop_motion()
+        self.println("Error:Printer halted. kill() called!")
+        self.enter_stopped()
+
+    def _quick_stop(self) -> None:
+        self._stop_motion()
+
+    def _stop_motion(self) -> None:
+        self.settle_motion(self.time)
+        self.blocks = []
+        self._pending_hit = None
+        self.sync_to_steppers()
+
+    def enter_stopped(self) -> None:
+        self.stopped = True
+        self.homed = 0
+
+    def sync_to_steppers(self) -> None:
+        for i in range(4):
+            if self.counts[i] != self.planned_steps[i]:
+                self.planned_steps[i] = self.counts[i]
+                self.position_udeg[i] = steps_to_udeg(self.counts[i], self.ratio(i))
+
+    def ratio_changed(self, mask: int) -> None:
+        for i in range(4):
+            if mask & (1 << i):
+                self.position_udeg[i] = steps_to_udeg(self.planned_steps[i], self.ratio(i))
+                self.homed &= ~(1 << i)
+
+    # ------------------------------------------------------------------ time and motion
+    def _advance(self, t: float, *, until_idle: bool = False) -> None:
+        """Moves the clock to t: blocks run, a switch may stop everything, busy ticks.
+        With until_idle, a homing block cut short by its switch brings t forward to the
+        new end of motion (the wait is for the motion, not for the old estimate)."""
+        while True:
+            hit = self._pending_hit
+            next_busy = self._busy_last + BUSY_INTERVAL_S if self._waiting else None
+            if hit is not None and hit[0] <= t and (next_busy is None or hit[0] <= next_busy):
+                self.time = max(self.time, hit[0])
+                homing_stop = self._take_hit()
+                if not homing_stop:
+                    raise _Abort
+                if until_idle:
+                    t = max(self.time, self._motion_end())
+                continue
+            if next_busy is not None and next_busy <= t:
+                self.settle_motion(next_busy)
+                self.time = max(self.time, next_busy)
+                self._busy_last = next_busy
+                self.println("echo:busy: processing")
+                continue
+            break
+        self.settle_motion(t)
+        self.time = max(self.time, t)
+
+    def settle_motion(self, t: float | None = None) -> None:
+        """Applies every step taken up to t (default: now) to the counts and the motors."""
+        if t is None:
+            t = self.time
+        while self.blocks and self.blocks[0].t_end <= t:
+            self._apply_counts(self.blocks.pop(0).target)
+        if self.blocks and self.blocks[0].t_start < t:
+            self._apply_counts(self.blocks[0].counts_at(t))
+
+    def _apply_counts(self, new: list[int]) -> None:
+        for i, (old, c) in enumerate(zip(self.counts, new)):
+            if c != old:
+                self.motors[i].step(c - old)
+        self.counts = list(new)
+
+    def _motion_end(self) -> float:
+        return self.blocks[-1].t_end if self.blocks else self.time
+
+    def wait_until(self, t: float, *, until_idle: bool = False) -> None:
+        """wait_for(): the clock runs to t with busy keepalives; an abort raises."""
+        self._waiting = True
+        try:
+            self._advance(t, until_idle=until_idle)
+        finally:
+            self._waiting = False
+        self._handle_events()
+
+    def wait_motion(self) -> None:
+        while self.blocks:
+            self.wait_until(self._motion_end(), until_idle=True)
+        self.wait_until(self.time)
+
+    def queue_move(self, delta: list[int], feed_deg_s: float, homing: bool = False) -> None:
+        if len(self.blocks) >= PLANNER_BLOCKS:
+            self.wait_until(self.blocks[0].t_end)
+        if not any(delta):
+            return
+        s = self.settings.axes
+        start = list(self.blocks[-1].target if self.blocks else self.counts)
+        target = [a + d for a, d in zip(start, delta)]
+        t0 = max(self.time, self._motion_end())
+        spd = [float(Fraction(a.ratio.num, a.ratio.den)) for a in s]
+        block = plan_block(start, target, t0, spd, [a.max_speed_udeg_s / MICRO for a in s],
+                           [a.max_accel_udeg_s2 / MICRO for a in s], feed_deg_s,
+                           max_step_rate=STEP_TICK_HZ, min_step_rate=MIN_STEP_RATE)
+        block.homing = homing
+        self.blocks.append(block)
+        for i in range(4):
+            self.planned_steps[i] += delta[i]
+        if self._pending_hit is None:
+            self._replan_hit()
+
+    def _replan_hit(self) -> None:
+        """Finds the first step event at which a watched switch reads closed.
+
+        The firmware watches, for each moving axis, the switch it is heading for and
+        checks it after every step event; a homing block stops there quietly, any other
+        block stops everything with an end-stop error."""
+        self.settle_motion(self.time)
+        self._pending_hit = None
+        positions = [m.position for m in self.motors]
+        saved = [(m.position, m.stall_accumulator) for m in self.motors]
+        try:
+            for b in self.blocks:
+                k0 = b.steps_at(self.time) if b.t_start < self.time else 0
+                base = b.counts_after(k0)
+                first: int | None = None
+                first_axis = -1
+                for i in range(4):
+                    n = b.target[i] - b.start[i]
+                    if n == 0 or not self.has_endstop[i]:
+                        continue
+                    m = self.motors[i]
+                    m.position = positions[i]
+                    remaining = abs(b.target[i] - base[i])
+                    steps = m.steps_until_closed(1 if n > 0 else -1, remaining)
+                    if steps is None:
+                        continue
+                    done_before = abs(base[i] - b.start[i])
+                    k = b.major_step_reaching(i, done_before + steps) if steps else k0 + 1
+                    k = max(k, k0 + 1)
+                    if first is None or k < first:
+                        first, first_axis = k, i
+                if first is not None and first <= b.major:
+                    self._pending_hit = (max(self.time, b.time_of_step(first)), first_axis,
+                                         b.counts_after(first), b)
+                    return
+                for i in range(4):
+                    positions[i] += b.target[i] - base[i]
+        finally:
+            for m, (p, acc) in zip(self.motors, saved):
+                m.position, m.stall_accumulator = p, acc
+
+    def _take_hit(self) -> bool:
+        """Applies the pending hit; True if it was a homing stop (the plan goes on)."""
+        t, axis, counts, block = self._pending_hit  # type: ignore[misc]
+        self._pending_hit = None
+        while self.blocks and self.blocks[0] is not block:
+            self._apply_counts(self.blocks.pop(0).target)
+        self._apply_counts(counts)
+        if block.homing and self._homing:
+            # The homing block ends at its switch; blocks after it run their own deltas.
+            self._homing_hit = True
+            self.blocks.pop(0)
+            shift = block.t_end - t
+            for b in self.blocks:
+                offset = [c - e for c, e in zip(counts, block.target)]
+                b.t_start -= shift
+                b.start = [s + o for s, o in zip(b.start, offset)]
+                b.target = [s + o for s, o in zip(b.target, offset)]
+            self._replan_hit()
+            return True
+        self.blocks = []
+        self.sync_to_steppers()
+        self.println(f"Error:Endstop hit: {AXIS_ORDER[axis]}")
+        self.enter_stopped()
+        return False
+
+    # ------------------------------------------------------------------ for the commands
+    def ratio(self, i: int) -> StepRatio:
+        return self.settings.axes[i].ratio
+
+    def feed_deg_s(self) -> float:
+        return self.feed_udeg_min / MICRO / 60.0
+
+    def switch_triggered(self, i: int, side: str) -> bool:
+        self.settle_motion(self.time)
+        return self.has_endstop[i] and self.motors[i].switch_closed(side)
+
+    def set_homing(self, homing: bool) -> None:
+        """hal::stepper_set_homing: a homing block ends quietly at its switch."""
+        self._homing = homing
+        self._homing_hit = False
+
+    @property
+    def homing_hit(self) -> bool:
+        """hal::stepper_homing_hit: the homing block stopped at its switch."""
+        return self._homing_hit
+
+
+def _is_code(cmd: str, code: str) -> bool:
+    if not cmd.startswith(code):
+        return False
+    nxt = cmd[len(code): len(code) + 1]
+    return not (nxt.isdigit() or nxt == ".")
+
+
+# ---------------------------------------------------------------------- general (run_general)
+def m110(fw: FirmwareTwin, c: Command) -> None:
+    return None  # the line protocol has already taken the number
+
+
+def m115(fw: FirmwareTwin, c: Command) -> None:
+    fw.println(f"FIRMWARE_NAME:btfrig {FIRMWARE_VERSION} PROTOCOL_VERSION:1.0 MACHINE_TYPE:btfrig "
+               "AXIS_COUNT:4 EXTRUDER_COUNT:0")
+    for cap in ("EEPROM", "EMERGENCY_PARSER", "IR_SHUTTER", "LIGHT_GEAR", "ENDSTOP_HOMING"):
+        fw.println(f"Cap:{cap}:1")
+
+
+def m999(fw: FirmwareTwin, c: Command) -> None:
+    fw.stopped = False
+    if not (c.has_value("S") and c.integer("S") == 1):
+        fw.println(f"Resend: {fw.line_state.last_n + 1}")
+
+
+Handler = Callable[[FirmwareTwin, Command], None]
+
+# The dispatch of machine.cpp's execute(): run_general, run_motion, run_settings, run_io.
+HANDLERS: dict[tuple[str, int], Handler] = {
+    ("M", 110): m110, ("M", 115): m115, ("M", 999): m999,
+    **commands_motion.HANDLERS, **commands_settings.HANDLERS, **commands_io.HANDLERS,
+}

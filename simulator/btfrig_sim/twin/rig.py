@@ -10,10 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
+from btfrig_sim.eventlog import EventLog
 from btfrig_sim.rigmodel import RigModel, rig_model
-from btfrig_sim.simavr import EventLog
 
-from .firmware import FirmwareTwin
+from .machine import FirmwareTwin
 from .transport import TwinPty
 
 
@@ -74,7 +74,7 @@ class TwinRig:
 
     def status(self) -> dict:
         def snap(fw: FirmwareTwin) -> dict:
-            fw._settle_motion(fw.time)
+            fw.settle_motion()
             return {"t": fw.time, "ev": "status", "shutters": fw.shutters_total, "light": fw.light_on,
                     "steps": {m.model.letter: m.position for m in fw.motors},
                     "axes": {m.model.letter: {"seen": m.steps_seen, "dropped": m.steps_dropped} for m in fw.motors}}

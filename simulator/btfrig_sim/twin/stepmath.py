@@ -66,6 +66,11 @@ def _c_divmod(a: int, b: int) -> tuple[int, int]:
     return q, a - q * b
 
 
+def c_trunc_div(a: int, b: int) -> int:
+    """C's integer division a / b (truncating towards zero)."""
+    return _c_divmod(a, b)[0]
+
+
 def _scaled(steps: int, r: StepRatio, scale: int) -> int:
     whole, rest = _c_divmod(steps * r.den, r.num)
     return whole * scale + div_round_half_away(rest * scale, r.num)

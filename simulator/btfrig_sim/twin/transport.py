@@ -22,7 +22,7 @@ from typing import Callable
 
 from btfrig_sim.ptywatch import OpenWatcher
 
-from .firmware import FirmwareTwin
+from .machine import FirmwareTwin
 
 BOOT_DELAY_S = 0.1
 
@@ -111,7 +111,7 @@ class TwinPty:
             self._hold_until = time.monotonic() + BOOT_DELAY_S
         else:
             self.twin.read()  # nobody was listening
-        self.twin._emit("host", open=is_open)
+        self.twin.emit("host", open=is_open)
 
     def _pump(self) -> None:
         while True:

@@ -1,0 +1,77 @@
+"""I/O commands (firmware/src/core/commands_io.cpp): M240 shutter, M241 IR table, M355 light."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from .config import SHUTTER_MAX_ENTRIES
+from .gcode import Command
+from .stepmath import MICRO, c_trunc_div
+
+if TYPE_CHECKING:
+    from .machine import FirmwareTwin
+
+
+def _m241_check(fw: FirmwareTwin, c: Command, letter: str, lo: int, hi: int) -> bool:
+    if not c.has_value(letter):
+        return True
+    w = c.words[letter]
+    if w.micro % MICRO == 0 and lo <= c_trunc_div(w.micro, MICRO) <= hi:
+        return True
+    fw.println(f"Error:M241 {letter} out of range [{lo}, {hi}]: {w.text}")
+    return False
+
+
+def m240(fw: FirmwareTwin, c: Command) -> None:
+    fw.wait_motion()
+    if c.has_value("P") and c.integer("P") > 0:
+        fw.wait_until(fw.time + c.integer("P") / 1000.0)
+    s = fw.settings
+    table = [d if d else 1 for d in s.durations_us[: s.count]]
+    frame_s = sum(table) / 1e6
+    start = fw.time
+    for f in range(s.frames):
+        end = start + f * (frame_s + s.gap_ms / 1000.0) + frame_s
+        fw.wait_until(end)
+        fw.shutters_total += f == 0
+        fw.emit("ir_frame" if f else "shutter", count=fw.shutters_total, repeat=f > 0,
+                durations_us=table, carrier_hz=s.carrier_hz)
+    fw.shutter_count += 1
+    fw.println(f"echo:Shutter:{fw.shutter_count}")
+
+
+def m241(fw: FirmwareTwin, c: Command) -> None:
+    s = fw.settings
+    if not any(c.has_value(letter) for letter in "CRGNID"):
+        fw.println(f"echo:Shutter:{fw.shutter_count} C{s.carrier_hz} R{s.frames} G{s.gap_ms} T"
+                   + ",".join(str(d) for d in s.durations_us[: s.count]))
+        return
+    if not (_m241_check(fw, c, "C", 1000, 500000) and _m241_check(fw, c, "R", 1, 10)
+            and _m241_check(fw, c, "G", 0, 65535) and _m241_check(fw, c, "N", 1, SHUTTER_MAX_ENTRIES)
+            and _m241_check(fw, c, "I", 0, SHUTTER_MAX_ENTRIES - 1) and _m241_check(fw, c, "D", 1, 65535)):
+        return
+    if c.has_value("I") != c.has_value("D"):
+        fw.println("Error:M241: I and D go together")
+        return
+    if c.has_value("C"):
+        s.carrier_hz = c.integer("C")
+    if c.has_value("R"):
+        s.frames = c.integer("R")
+    if c.has_value("G"):
+        s.gap_ms = c.integer("G")
+    if c.has_value("N"):
+        s.count = c.integer("N")
+    if c.has_value("I"):
+        s.durations_us[c.integer("I")] = c.integer("D")
+
+
+def m355(fw: FirmwareTwin, c: Command) -> None:
+    if c.has_value("S"):
+        fw.light = c.integer("S") != 0
+        if fw.light != fw.light_on:
+            fw.light_on = fw.light
+            fw.emit("light", on=fw.light)
+    fw.println(f"echo:Light: {'on' if fw.light else 'off'}")
+
+
+HANDLERS = {("M", 240): m240, ("M", 241): m241, ("M", 355): m355}

@@ -1,0 +1,66 @@
+"""The settings M500/M501/M502/M503 store, load, reset and report (firmware/src/core/settings.*).
+
+The factory defaults come from the rig file, as the firmware's rig_defaults.h does; the
+EEPROM is a `Settings` copy (None while blank).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from fractions import Fraction
+
+from btfrig_sim.rigmodel import ML_L3_US, RigModel
+
+from .config import SHUTTER_MAX_ENTRIES
+from .stepmath import MICRO, StepRatio
+
+
+@dataclass
+class AxisSettings:
+    full_steps: int
+    microsteps: int
+    driven: int
+    pinion: int
+    ratio: StepRatio
+    max_speed_udeg_s: int
+    max_accel_udeg_s2: int
+    soft_min_udeg: int
+    soft_max_udeg: int
+    home_udeg: int
+
+    def gear_ratio(self) -> StepRatio:
+        return StepRatio.from_gear(self.full_steps, self.microsteps, self.driven, self.pinion)
+
+
+@dataclass
+class Settings:
+    axes: list[AxisSettings]
+    soft_limits: int = 1
+    carrier_hz: int = 38400
+    frames: int = 2
+    gap_ms: int = 63
+    count: int = len(ML_L3_US)
+    durations_us: list[int] = field(default_factory=lambda: list(ML_L3_US) + [0] * (SHUTTER_MAX_ENTRIES - len(ML_L3_US)))
+
+    def copy(self) -> "Settings":
+        return replace(self, axes=[replace(a) for a in self.axes], durations_us=list(self.durations_us))
+
+
+def _udeg(value: float) -> int:
+    return int(round(Fraction(str(value)) * MICRO))
+
+
+def default_settings(model: RigModel) -> Settings:
+    """The firmware's compiled-in defaults, which its generator takes from the rig file."""
+    axes = []
+    for a in model.axes:
+        j = model.rig.joints[a.joint]
+        home = 0
+        if j.endstop is not None:
+            home = _udeg(j.endstop.min_deg if j.endstop.home == "min" else j.endstop.max_deg)
+        g = j.gear
+        axes.append(AxisSettings(j.full_steps_per_rev, j.microsteps, g.driven_teeth, g.pinion_teeth,
+                                 StepRatio.from_gear(j.full_steps_per_rev, j.microsteps, g.driven_teeth, g.pinion_teeth),
+                                 _udeg(j.max_speed_deg_s), _udeg(j.max_accel_deg_s2),
+                                 _udeg(j.travel_deg.min), _udeg(j.travel_deg.max), home))
+    return Settings(axes)
