@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from btfrig import joint_steps, kinematics
+from btfrig.capture_time import ShutterTiming
 from btfrig.errors import ConfigError
 from btfrig.plan import Plan, load_plan, save_plan
 from btfrig.planner import build_plan
@@ -55,7 +56,13 @@ def test_pre_scan_plan(rig, pre_scan):
     assert (s["captures"], s["shifted"], s["skipped"], s["unreachable"]) == (484, 22, 0, 0)
     assert s["max_angle_error_deg"] <= joint_steps.half_step_error_bound_deg(rig)
     assert pre_scan.motion_time_s < 0.6 * pre_scan.naive_motion_time_s
-    assert pre_scan.total_time_s == pytest.approx(pre_scan.motion_time_s + 484 * (0.5 + 1.5))
+    # The session: the moves, and per capture settle + trigger + exposure + hold (no wait
+    # for the camera's 15-frame buffer: its 1.5 s card writes keep up); within the 3 %
+    # the session may add to moves + settle + one exposure per capture (issue 10).
+    shot = ShutterTiming.from_rig(rig)
+    moving = sum(1 for c in pre_scan.captures if c.move_time_s > 0)
+    assert pre_scan.total_time_s == pytest.approx(pre_scan.motion_time_s - moving * rig.timing.settle_s + 484 * shot.shot_s)
+    assert pre_scan.total_time_s <= 1.03 * (pre_scan.motion_time_s + 484 * rig.camera.exposure_s)
     assert pre_scan.rig_sha256 == rig.sha256 and pre_scan.rig_path == str(rig.path)
     assert (pre_scan.scheme, pre_scan.policy) == ("azari22:azari22", "shift")
 

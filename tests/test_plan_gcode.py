@@ -42,8 +42,8 @@ def test_every_capture_moves_waits_and_shoots(rig, plan) -> None:
     blocks = capture_blocks(plan, rig)
     assert len(blocks) == len(plan.captures) == 121
     for block, cap in zip(blocks, plan.captures):
-        assert block.lines[-2:] == ["M400", "M240 P500"]
-        target = block.lines[-3]
+        assert block.lines[-3:] == ["M400", "M240 P500", "G4 P421"]  # the hold: exposure + margin
+        target = block.lines[-4]
         words = dict((w[0], w[1:]) for w in target.split()[1:])
         for joint_id, joint in rig.joints.items():
             udeg = round(Fraction(words[joint.gcode_axis]) * 1_000_000)
@@ -56,7 +56,7 @@ def test_an_axis_ending_downwards_overshoots_by_its_backlash_first(rig, plan) ->
     seen = 0
     for block, cap in zip(blocks, plan.captures):
         down = [j for j in rig.joints if rig.joints[j].backlash_deg > 0 and cap.steps[j] < previous[j]]
-        assert (len(block.lines) == 4) == bool(down)
+        assert (len(block.lines) == 5) == bool(down)
         seen += bool(down)
         previous = cap.steps
     assert seen > 0

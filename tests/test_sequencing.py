@@ -26,22 +26,38 @@ def test_trapezoid_reaches_full_speed_only_on_long_moves():
     assert trapezoid_time(np.array(5.0), 40.0, 80.0) == pytest.approx(2 * math.sqrt(5 / 80))
     assert trapezoid_time(np.array(20.0), 40.0, 80.0) == pytest.approx(1.0)
     assert trapezoid_time(np.array(-80.0), 40.0, 80.0) == trapezoid_time(np.array(80.0), 40.0, 80.0)
+    # From and to v0 rather than rest: the ramps are shorter by v0/a each, and cover less.
+    v0 = 10.0
+    assert trapezoid_time(np.array(80.0), 40.0, 80.0, v0) == pytest.approx(
+        2 * (40 - v0) / 80 + (80 - (40**2 - v0**2) / 80) / 40)
+    assert trapezoid_time(np.array(5.0), 40.0, 80.0, v0) == pytest.approx(2 * (math.sqrt(v0**2 + 80 * 5) - v0) / 80)
+
+
+# 200 full steps x 16 microsteps per turn; S4 through its 120:9 gear (the default rig)
+S1_STEPS_PER_DEG = 3200 / 360
+S4_STEPS_PER_DEG = 3200 * 120 / 9 / 360
 
 
 def test_slowest_axis_sets_the_time_plus_settle(model):
-    # +30° on S1 (40 °/s) and +30° on S4 (15 °/s): S4 is slower.
+    # +30° on S1 (40 °/s) and +30° on S4 (15 °/s): S4 is slower, and the major axis, whose
+    # block starts and ends at the firmware's 100 steps/s.
     t = model.move_time(np.array([30.0, 0, 0, 30.0]))
-    assert t == pytest.approx(30 / 15 + 15 / 30 + 0.5)
+    assert t == pytest.approx(trapezoid_time(np.array(30.0), 15.0, 30.0, 100 / S4_STEPS_PER_DEG) + 0.5)
+    assert t < 30 / 15 + 15 / 30 + 0.5  # faster than from rest to rest
     assert model.move_time(np.zeros(4)) == 0.0  # nothing moves, nothing to settle
 
 
 def test_backlash_makes_downward_moves_overshoot_and_return(model):
-    up = model.move_time(np.array([10.0, 0, 0, 0]))
-    down = model.move_time(np.array([-10.0, 0, 0, 0]))
-    b = 0.10  # S1's backlash
-    expected_down = trapezoid_time(np.array(10 + b), 40.0, 80.0) + trapezoid_time(np.array(b), 40.0, 80.0) + 0.5
+    v0 = 100 / S4_STEPS_PER_DEG
+    up = model.move_time(np.array([0, 0, 0, 10.0]))
+    down = model.move_time(np.array([0, 0, 0, -10.0]))
+    b = math.floor(0.20 * S4_STEPS_PER_DEG) / S4_STEPS_PER_DEG  # S4's backlash, in whole steps (23)
+    expected_down = (trapezoid_time(np.array(10 + b), 15.0, 30.0, v0) + trapezoid_time(np.array(b), 15.0, 30.0, v0)
+                     + 0.5)
     assert down == pytest.approx(expected_down)
     assert down > up
+    # S1's 0.10° is less than one of its steps (0.1125°): the G-code cannot overshoot by it
+    assert model.move_time(np.array([-10.0, 0, 0, 0])) == model.move_time(np.array([10.0, 0, 0, 0]))
 
 
 def test_single_move_pricing_agrees_with_the_vectorised_model(model):

@@ -89,7 +89,7 @@ camera:
   distance_m: 1.0
   focal_length_mm: 105
   exposure_s: 0.5
-  exposure_margin_s: 0.03        # motion waits this long after the exposure ends
+  exposure_margin_s: 0.02        # the next move waits this long after the exposure ends
   buffer_frames: 15              # 14-bit lossless compressed RAW (Nikon's D750 manual; docs/rig-file.md)
   write_s: 1.5                   # card write per RAW frame, overlapping later moves
   shutter: ml-l3

@@ -1,14 +1,24 @@
 """How long a move takes on the rig: the time model the sequencer minimises.
 
-- Each axis follows a trapezoidal velocity profile with its own maximum speed v and
-  acceleration a (`joints.*.max_speed_deg_s`, `max_accel_deg_s2`): a distance d takes
-  d/v + v/a when it reaches full speed (d ≥ v²/a), else 2·sqrt(d/a).
-- All axes start and arrive together, so the slowest axis sets the move's time.
+The model is the firmware's own planner (firmware/src/core/planner.cpp), so a plan's
+estimate is what the board's clock will say:
+
+- All axes start and arrive together: they share one progress s from 0 to 1, whose
+  speed and acceleration limits are the tightest of the moving axes' own
+  (`joints.*.max_speed_deg_s / |d_i|`, `max_accel_deg_s2 / |d_i|`), of the default feed
+  rate (100 °/s along the move's vector in joint-degree space, as G1 without F) and of
+  the step interrupt's 40 kHz tick (on the major axis, the one with most steps).
+- s(t) is a trapezoid (or a triangle) that starts and ends at 100 steps/s of the major
+  axis rather than at rest: the firmware starts and ends every block at
+  `kMinStepRate` (firmware/src/core/config.h). Ignoring that made plans ~2 % slow.
 - Axes with backlash approach every target from the same side, from below (the last
   motion is positive): a move that ends going negative overshoots by `backlash_deg`
-  and comes back up. That costs a longer first leg plus a second, short leg (the
-  return of every overshooting axis, again synchronised).
+  (in whole steps, rounded down, as the G-code does) and comes back up. That costs a longer first leg plus a second, short leg (the
+  return of every overshooting axis, again one block).
 - After the move the rig waits `timing.settle_s` for vibration to die down.
+
+What it leaves out: the firmware's integer rounding of the ramp (a step or two) and the
+step interrupt outlasting its tick above ~20k steps/s on four axes (docs/simulator.md).
 
 Positions are joint degrees in S1..S4 order; every function broadcasts over leading
 dimensions, so the sequencer can price thousands of moves at once.
@@ -18,6 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from fractions import Fraction
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -26,12 +37,25 @@ import numpy as np
 from btfrig.rig import JOINT_NAMES, Rig
 
 
-def trapezoid_time(distance: np.ndarray, v_max: np.ndarray, a_max: np.ndarray) -> np.ndarray:
-    """Time (s) to travel |distance| from rest to rest under speed and acceleration caps."""
-    d = np.abs(distance)
-    full = d >= v_max * v_max / a_max
-    with np.errstate(invalid="ignore"):
-        return np.where(full, d / v_max + v_max / a_max, 2.0 * np.sqrt(d / a_max))
+# The firmware's fixed rates (firmware/src/core/config.h; tests/test_motion_time.py
+# checks them against it).
+MIN_STEP_RATE = 100.0        # steps/s where every block starts and ends (kMinStepRate)
+STEP_TICK_HZ = 40000.0       # the step interrupt's highest rate (kStepTickHz)
+DEFAULT_FEED_DEG_S = 100.0   # G1 without F (kDefaultFeedUdegMin)
+
+
+def trapezoid_time(distance: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, v_start: np.ndarray | float = 0.0) -> np.ndarray:
+    """Time (s) to travel |distance| from speed `v_start` up to at most `v_max` and back
+    down to `v_start`, accelerating at `a_max` (v_start = 0: from rest to rest)."""
+    d = np.abs(np.asarray(distance, float))
+    v0 = np.minimum(v_start, v_max)
+    full = d * a_max >= v_max * v_max - v0 * v0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        peak = np.sqrt(v0 * v0 + a_max * d)
+        t_triangle = 2.0 * (peak - v0) / a_max
+        t_ramp = (v_max - v0) / a_max
+        t_full = 2.0 * t_ramp + (d - (v_max * v_max - v0 * v0) / a_max) / v_max
+        return np.where(d > 0, np.where(full, t_full, t_triangle), 0.0)
 
 
 @dataclass(frozen=True)
@@ -42,6 +66,7 @@ class MoveModel:
     accel: np.ndarray
     backlash: np.ndarray
     settle_s: float
+    steps_per_degree: np.ndarray
 
     @classmethod
     def from_rig(cls, rig: Rig) -> "MoveModel":
@@ -49,19 +74,43 @@ class MoveModel:
         return cls(
             speed=np.array([x.max_speed_deg_s for x in j]),
             accel=np.array([x.max_accel_deg_s2 for x in j]),
-            backlash=np.array([x.backlash_deg for x in j]),
+            # the overshoot the G-code makes: whole steps, at most backlash_deg (plan_gcode)
+            backlash=np.array([math.floor(Fraction(str(x.backlash_deg)) * x.steps_per_degree) / float(x.steps_per_degree)
+                               for x in j]),
             settle_s=rig.timing.settle_s,
+            steps_per_degree=np.array([float(x.steps_per_degree) for x in j]),
         )
+
+    def block_time(self, delta: np.ndarray) -> np.ndarray:
+        """Time (s) of one firmware block moving every axis by `delta` degrees (..., 4)."""
+        d = np.abs(np.asarray(delta, float))
+        # In units of the shared progress s: 1 / speed and 1 / acceleration limits.
+        inv_v = np.max(d * (1.0 / self.speed), axis=-1)
+        inv_a = np.max(d * (1.0 / self.accel), axis=-1)
+        major = np.max(d * self.steps_per_degree, axis=-1)
+        inv_v = np.maximum(inv_v, np.sqrt(np.sum(d * d, axis=-1)) * (1.0 / DEFAULT_FEED_DEG_S))
+        inv_v = np.maximum(inv_v, major * (1.0 / STEP_TICK_HZ))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            v, a = 1.0 / inv_v, 1.0 / inv_a
+            v0 = np.minimum(MIN_STEP_RATE / major, v)
+            ramp = v * v - v0 * v0
+            t = np.where(a >= ramp, 2.0 * (v - v0) / a + (1.0 - ramp / a) / v,
+                         2.0 * (np.sqrt(v0 * v0 + a) - v0) / a)
+        return np.where(major > 0, t, 0.0)
+
+    @cached_property
+    def _return_times(self) -> np.ndarray:
+        """The backlash return block's time for each set of overshooting axes (bit i: S(i+1))."""
+        masks = np.array([[(m >> i) & 1 for i in range(len(self.backlash))] for m in range(1 << len(self.backlash))], bool)
+        return self.block_time(np.where(masks, self.backlash, 0.0))
 
     def travel_time(self, delta: np.ndarray) -> np.ndarray:
         """Motion time (s, no settle) of moves by `delta` degrees (..., 4)."""
         delta = np.asarray(delta, float)
         going_down = (delta < 0) & (self.backlash > 0)
         first_leg = np.where(going_down, delta - self.backlash, delta)
-        t1 = np.max(trapezoid_time(first_leg, self.speed, self.accel), axis=-1)
-        t_return = trapezoid_time(self.backlash, self.speed, self.accel)
-        t2 = np.max(np.where(going_down, t_return, 0.0), axis=-1)
-        return t1 + t2
+        which = going_down @ (1 << np.arange(len(self.backlash)))
+        return self.block_time(first_leg) + self._return_times[which]
 
     def move_time(self, delta: np.ndarray) -> np.ndarray:
         """Time (s) of moves by `delta` degrees (..., 4), settle included.
@@ -73,27 +122,40 @@ class MoveModel:
         return np.where(moving, self.travel_time(delta) + self.settle_s, 0.0)
 
     @cached_property
-    def _axes(self) -> list[tuple[float, float, float, float, float, float]]:
-        out = []
-        for v, a, b in zip(self.speed.tolist(), self.accel.tolist(), self.backlash.tolist()):
-            t_back = b / v + v / a if b >= v * v / a else 2.0 * math.sqrt(b / a)
-            out.append((v, a, v * v / a, v / a, b, t_back))
-        return out
+    def _axes(self) -> list[tuple[float, float, float, float]]:
+        return list(zip(self.speed.tolist(), self.accel.tolist(), self.backlash.tolist(),
+                        self.steps_per_degree.tolist()))
+
+    def _block_one(self, d: Sequence[float]) -> float:
+        v = a = math.inf
+        length2 = major = 0.0
+        for (speed, accel, _, spd), x in zip(self._axes, d):
+            if x == 0.0:
+                continue
+            x = abs(x)
+            v = min(v, speed / x)
+            a = min(a, accel / x)
+            length2 += x * x
+            major = max(major, x * spd)
+        if major == 0.0:
+            return 0.0
+        v = min(v, DEFAULT_FEED_DEG_S / math.sqrt(length2), STEP_TICK_HZ / major)
+        v0 = min(MIN_STEP_RATE / major, v)
+        if a >= v * v - v0 * v0:
+            return 2.0 * (v - v0) / a + (1.0 - (v * v - v0 * v0) / a) / v
+        return 2.0 * (math.sqrt(v0 * v0 + a) - v0) / a
 
     def move_time_one(self, delta: Sequence[float]) -> float:
         """`move_time` of a single move in plain Python floats (fast for one move)."""
-        first = second = 0.0
-        moving = False
-        for (v, a, full_speed_from, v_over_a, back, t_back), d in zip(self._axes, delta):
-            if d == 0.0:
-                continue
-            moving = True
-            if d < 0.0 and back > 0.0:
-                d -= back
-                second = max(second, t_back)
-            d = abs(d)
-            first = max(first, d / v + v_over_a if d >= full_speed_from else 2.0 * math.sqrt(d / a))
-        return first + second + self.settle_s if moving else 0.0
+        if not any(x != 0.0 for x in delta):
+            return 0.0
+        first = []
+        second = []
+        for (_, _, back, _), x in zip(self._axes, delta):
+            down = x < 0.0 and back > 0.0
+            first.append(x - back if down else x)
+            second.append(back if down else 0.0)
+        return self._block_one(first) + self._block_one(second) + self.settle_s
 
     def path_times(self, joint_deg: np.ndarray, start: np.ndarray) -> np.ndarray:
         """Time of each move along a path of absolute poses (N, 4), from `start` (4,)."""

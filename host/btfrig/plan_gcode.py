@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 
+from btfrig.capture_time import ShutterTiming, capture_timeline
 from btfrig.errors import BtfrigError
 from btfrig.plan import Plan
 from btfrig.rig import Rig
@@ -125,20 +126,31 @@ def approach_moves(rig: Rig, previous: dict[str, int], target: dict[str, int], *
     return lines
 
 
-def shutter_lines(rig: Rig, *, settle_ms: int | None = None) -> list[str]:
-    """After the joints have stopped: settle and shoot."""
-    settle = round(rig.timing.settle_s * 1000) if settle_ms is None else settle_ms
-    return [f"M240 P{settle}"]
+def shutter_lines(rig: Rig, *, settle_ms: int | None = None, buffer_wait_ms: int = 0) -> list[str]:
+    """After the joints have stopped: (wait for the camera's buffer,) settle, shoot, and
+    hold the next move until the exposure is over plus `camera.exposure_margin_s`
+    (btfrig.capture_time; docs/firmware-protocol.md, "Exposure hold")."""
+    timing = ShutterTiming.from_rig(rig, settle_ms=settle_ms)
+    lines = [f"G4 P{buffer_wait_ms}"] if buffer_wait_ms > 0 else []
+    lines.append(f"M240 P{timing.settle_ms}")
+    if timing.hold_ms > 0:
+        lines.append(f"G4 P{timing.hold_ms}")
+    return lines
 
 
 def capture_blocks(plan: Plan, rig: Rig, *, settle_ms: int | None = None) -> list[CaptureBlock]:
-    """For each capture: (overshoot,) move, wait for motion, settle and shoot."""
+    """For each capture: (overshoot,) move, wait for motion, settle, shoot, hold. Where
+    the time model says the camera's buffer would be full, wait for its card first."""
+    timing = ShutterTiming.from_rig(rig, settle_ms=settle_ms)
+    settle = rig.timing.settle_s
+    travel = [max(c.move_time_s - settle, 0.0) if c.move_time_s > 0 else 0.0 for c in plan.captures]
+    times = capture_timeline(travel, timing)
     previous = dict(plan.start_steps)
     blocks = []
-    for cap in plan.captures:
+    for cap, when in zip(plan.captures, times):
         lines = approach_moves(rig, previous, cap.steps, where=f"capture {cap.index}")
         lines.append("M400")
-        lines += shutter_lines(rig, settle_ms=settle_ms)
+        lines += shutter_lines(rig, settle_ms=settle_ms, buffer_wait_ms=round(when.buffer_wait_s * 1000))
         blocks.append(CaptureBlock(cap.index, lines))
         previous = dict(cap.steps)
     return blocks

@@ -21,6 +21,7 @@ from typing import Literal
 import numpy as np
 
 from btfrig import kinematics, joint_steps, schemes
+from btfrig.capture_time import ShutterTiming, capture_timeline
 from btfrig.motion_time import MoveModel
 from btfrig.plan import Capture, Directions, Dropped, Plan
 from btfrig.rig import JOINT_NAMES, Rig
@@ -250,7 +251,12 @@ def build_plan(rig: Rig, spec: str, policy: Policy = "shift") -> Plan:
             )
         )
     motion = float(np.sum(times))
-    capture_time = len(captures) * (rig.camera.exposure_s + rig.camera.write_s)
+    # The session's clock: the moves, and after each the settle, trigger, exposure and
+    # hold (and any wait for the camera's buffer); card writes overlap the next moves.
+    travel = np.where(times > 0, times - rig.timing.settle_s, 0.0)
+    timeline = capture_timeline(travel.tolist(), ShutterTiming.from_rig(rig))
+    total = timeline[-1].done_s if timeline else 0.0
+    capture_time = total - motion
     return Plan(
         rig_name=rig.name,
         rig_path=str(rig.path),
@@ -267,7 +273,7 @@ def build_plan(rig: Rig, spec: str, policy: Policy = "shift") -> Plan:
         motion_time_s=motion,
         naive_motion_time_s=float(np.sum(naive_times)),
         capture_time_s=capture_time,
-        total_time_s=motion + capture_time,
+        total_time_s=total,
         max_angle_error_deg=float(err.max()) if len(err) else 0.0,
         angle_error_bound_deg=joint_steps.half_step_error_bound_deg(rig),
     )
