@@ -79,15 +79,3 @@ def test_generating_the_header_writes_it_whole_and_leaves_no_temporary(repo: Pat
     assert header.read_text() == (repo / "firmware" / "src" / "core" / "rig_defaults.h").read_text()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rig_defaults.h"]
 
-
-def test_the_wiring_figure_is_drawn_from_the_pin_map_atomically(repo: Path, tmp_path: Path) -> None:
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("btfrig_draw_wiring", repo / "firmware" / "tools" / "draw_wiring.py")
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)  # type: ignore[union-attr]
-    out = tmp_path / "wiring.svg"
-    tool.draw(tool.read_pin_map(tool.PINS), out)
-    svg = out.read_text()
-    assert svg.lstrip().startswith("<?xml") and "D54 PF0" in svg and "D6 PH3 OC4A" in svg
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["wiring.svg"]

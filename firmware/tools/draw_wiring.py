@@ -1,43 +1,59 @@
 #!/usr/bin/env python3
-"""Draw docs/wiring.svg, the rig's wiring, from the pin map in firmware/src/hw/pins.h.
+"""Draw docs/wiring.svg, the rig's wiring, from the pin definitions in firmware/facts.yaml.
 
-The table in pins.h's header comment (joint, socket, STEP, DIR, EN, switches) and its
-IR/LIGHT defines are the source, so the figure cannot drift from the firmware.
+The figure reads the same pin map that firmware/tools/gen_facts.py turns into the
+firmware's hw/pins.h (and the harness's and the twin's copies), so it cannot drift from
+the firmware: change a pin there and both the firmware and the figure follow.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import io
-import re
 import sys
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
+matplotlib.rcParams["svg.hashsalt"] = "btfrig-wiring"  # the same pins give the same file
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import FancyBboxPatch  # noqa: E402
 
 from btfrig.atomic_file import write_atomic  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
-PINS = REPO / "firmware" / "src" / "hw" / "pins.h"
+FACTS = REPO / "firmware" / "facts.yaml"
 OUT = REPO / "docs" / "wiring.svg"
 
-ROW = re.compile(r"^// (S\d) \((\w)\)\s+(\w+)\s+(D\d+ P\w\d)\s+(D\d+ P\w\d)\s+(D\d+ P\w\d)\s+(.*)$")
+
+def _gen_facts():
+    spec = importlib.util.spec_from_file_location("btfrig_gen_facts", Path(__file__).with_name("gen_facts.py"))
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up while it loads
+    spec.loader.exec_module(module)  # type: ignore[union-attr]
+    return module
 
 
-def read_pin_map(path: Path) -> list[dict[str, str]]:
+def read_pin_map(path: Path = FACTS) -> dict:
+    """Joint rows (joint, axis, socket, step, dir, en, switches) and the IR and light pins."""
+    gen = _gen_facts()
+    facts = gen.load(path)
     rows = []
-    for line in path.read_text().splitlines():
-        m = ROW.match(line)
-        if m:
-            joint, axis, socket, step, direction, enable, switches = m.groups()
-            rows.append(dict(joint=joint, axis=axis, socket=socket, step=step, dir=direction,
-                             en=enable, switches=switches.strip()))
-    if len(rows) != 4:
-        raise SystemExit(f"{path}: expected 4 joint rows in the pin table, found {len(rows)}")
-    return rows
+    for joint, w in facts["wiring"].items():
+        socket = w["socket"]
+        sw = facts["pins"]["switches"].get(socket)
+        switches = "none"
+        if sw:
+            switches = (f"{sw['connector']}_MIN {gen.switch_of(facts, socket, 'min').label}, "
+                        f"{sw['connector']}_MAX {gen.switch_of(facts, socket, 'max').label}")
+        rows.append(dict(joint=joint, axis=w["axis"], socket=socket, switches=switches,
+                         **{r: gen.pin_of(facts, socket, r).label for r in ("step", "dir", "en")}))
+    ir = gen.parse_pin(facts["pins"]["ir"]["pin"], "pins.ir.pin")
+    light = gen.parse_pin(facts["pins"]["light"]["pin"], "pins.light.pin")
+    return {"joints": rows, "ir": ir.label, "ir_note": facts["pins"]["ir"]["note"],
+            "ir_carrier_khz": facts["ir_shutter"]["carrier_hz"] / 1000, "light": light.label,
+            "light_arduino": f"D{light.arduino}"}
 
 
 def box(ax, x, y, w, h, text, color):
@@ -45,7 +61,8 @@ def box(ax, x, y, w, h, text, color):
     ax.text(x + w / 2, y + h / 2, text, ha="center", va="center", fontsize=8)
 
 
-def draw(rows: list[dict[str, str]], out: Path) -> None:
+def draw(pin_map: dict, out: Path) -> None:
+    rows = pin_map["joints"]
     names = {"S1": "S1 sample tilt x\nSM42051", "S2": "S2 sample tilt y\nSM42051",
              "S3": "S3 turntable\nE7126-0140", "S4": "S4 light arm\nE7126-0140 + 9:120 gear"}
     fig, ax = plt.subplots(figsize=(11, 7.5))
@@ -64,13 +81,14 @@ def draw(rows: list[dict[str, str]], out: Path) -> None:
             ax.text(7.6, y - 0.5, "end-stops " + r["switches"], fontsize=6.5, va="top", color="#7a2d00")
     box(ax, 5.6, 0.45, 1.4, 0.55, "IR LED\n(servo header)", "#f6dede")
     ax.annotate("", xy=(5.6, 0.72), xytext=(3.3, 0.72), arrowprops=dict(arrowstyle="->"))
-    ax.text(3.4, 0.8, "D6 PH3 OC4A: 38.4 kHz carrier", fontsize=6.5, va="bottom")
+    ax.text(3.4, 0.8, f"{pin_map['ir']} {pin_map['ir_note'].split(':')[0]}: {pin_map['ir_carrier_khz']:g} kHz carrier",
+            fontsize=6.5, va="bottom")
     ax.text(7.6, 0.72, "Nikon D750 (ML-L3 frame)", fontsize=7, va="center")
-    box(ax, 5.6, 1.25, 1.4, 0.5, "MOSFET D9", "#f6dede")
+    box(ax, 5.6, 1.25, 1.4, 0.5, f"MOSFET {pin_map['light_arduino']}", "#f6dede")
     ax.annotate("", xy=(5.6, 1.5), xytext=(3.3, 1.5), arrowprops=dict(arrowstyle="->"))
-    ax.text(3.4, 1.58, "D9 PH6: light on/off (M355)", fontsize=6.5, va="bottom")
+    ax.text(3.4, 1.58, f"{pin_map['light']}: light on/off (M355)", fontsize=6.5, va="bottom")
     ax.text(7.6, 1.5, "LED light (12 V, RAMPS 5 A rail)", fontsize=7, va="center")
-    ax.set_title("btfrig wiring (generated from firmware/src/hw/pins.h)", fontsize=10)
+    ax.set_title("btfrig wiring (generated from the pin map in firmware/facts.yaml)", fontsize=10)
     svg = io.BytesIO()
     fig.savefig(svg, format="svg", bbox_inches="tight", metadata={"Date": None})
     plt.close(fig)
@@ -78,7 +96,7 @@ def draw(rows: list[dict[str, str]], out: Path) -> None:
 
 
 def main() -> int:
-    draw(read_pin_map(PINS), OUT)
+    draw(read_pin_map(FACTS), OUT)
     return 0
 
 

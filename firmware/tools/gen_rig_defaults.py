@@ -19,14 +19,16 @@ from pathlib import Path
 
 import yaml
 
+from btfrig import firmware_facts as facts
 from btfrig.atomic_file import write_atomic
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_RIG = REPO / "calibration" / "rigs" / "azari2017.yaml"
 DEFAULT_HEADER = REPO / "firmware" / "src" / "core" / "rig_defaults.h"
 
-# The firmware's pin map is fixed (firmware/src/hw/pins.h): joint -> G-code axis -> socket.
-WIRING = (("S1", "X", "X"), ("S2", "Y", "Y"), ("S3", "Z", "Z"), ("S4", "A", "E0"))
+# The firmware's wiring is fixed (firmware/facts.yaml): joint -> G-code axis -> socket.
+WIRING = tuple((joint, axis, socket) for joint, (axis, socket) in facts.WIRING.items())
+RANGES = facts.SETTINGS_RANGES
 
 
 class RigError(ValueError):
@@ -43,9 +45,10 @@ def _udeg(value: object, where: str) -> int:
     return result
 
 
-def _positive_int(value: object, where: str, limit: int) -> int:
-    if not isinstance(value, int) or isinstance(value, bool) or not 1 <= value <= limit:
-        raise RigError(f"{where}: {value!r} must be an integer in [1, {limit}]")
+def _in_range(value: object, where: str, range_key: str) -> int:
+    lo, hi = RANGES[range_key]
+    if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
+        raise RigError(f"{where}: {value!r} must be an integer in [{lo}, {hi}]")
     return value
 
 
@@ -64,10 +67,10 @@ def render(rig_path: Path) -> str:
             raise RigError(
                 f"{where}: the firmware wires {joint} as axis {axis} on socket {socket}, "
                 f"the rig says axis {j['gcode_axis']} on socket {j['ramps_socket']}")
-        rows["kFullStepsPerRev"].append(str(_positive_int(j["full_steps_per_rev"], f"{where}.full_steps_per_rev", 10000)))
-        rows["kMicrosteps"].append(str(_positive_int(j["microsteps"], f"{where}.microsteps", 256)))
-        rows["kDrivenTeeth"].append(str(_positive_int(j["gear"]["driven_teeth"], f"{where}.gear.driven_teeth", 1000)))
-        rows["kPinionTeeth"].append(str(_positive_int(j["gear"]["pinion_teeth"], f"{where}.gear.pinion_teeth", 1000)))
+        rows["kFullStepsPerRev"].append(str(_in_range(j["full_steps_per_rev"], f"{where}.full_steps_per_rev", "full_steps_per_rev")))
+        rows["kMicrosteps"].append(str(_in_range(j["microsteps"], f"{where}.microsteps", "microsteps")))
+        rows["kDrivenTeeth"].append(str(_in_range(j["gear"]["driven_teeth"], f"{where}.gear.driven_teeth", "gear_teeth")))
+        rows["kPinionTeeth"].append(str(_in_range(j["gear"]["pinion_teeth"], f"{where}.gear.pinion_teeth", "gear_teeth")))
         rows["kTravelMinUdeg"].append(str(_udeg(j["travel_deg"]["min"], f"{where}.travel_deg.min")))
         rows["kTravelMaxUdeg"].append(str(_udeg(j["travel_deg"]["max"], f"{where}.travel_deg.max")))
         rows["kMaxSpeedUdegS"].append(str(_udeg(j["max_speed_deg_s"], f"{where}.max_speed_deg_s")))

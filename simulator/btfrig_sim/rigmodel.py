@@ -13,24 +13,26 @@ from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
 
+from btfrig import firmware_facts as facts
 from btfrig.rig import Rig, load_rig
 
-# RAMPS 1.4 sockets on the Mega 2560 (docs/firmware-protocol.md, issue 3): STEP, DIR, EN.
-SOCKET_PINS = {
-    "X": ("F0", "F1", "D7"),
-    "Y": ("F6", "F7", "F2"),
-    "Z": ("L3", "L1", "K0"),
-    "E0": ("A4", "A6", "A2"),
-    "E1": ("C1", "C3", "C7"),
-}
-# End-stop connectors by socket: the light arm (E0) uses the Z_MIN / Z_MAX inputs.
-SWITCH_PINS = {"X": ("E5", "E4"), "Y": ("J1", "J0"), "E0": ("D3", "D2")}
+
+def harness_pin(pin: str) -> str:
+    """A facts pin ("D54 PF0") as the harness takes it: port letter and bit ("F0")."""
+    return pin.split()[1][1:]
+
+
+# The RAMPS pin map (firmware/facts.yaml, the source of the firmware's hw/pins.h) in the
+# harness's form: socket -> STEP, DIR, EN; socket -> MIN, MAX switch inputs (the light
+# arm on E0 uses RAMPS's Z_MIN / Z_MAX connectors).
+SOCKET_PINS = {s: tuple(harness_pin(p) for p in pins) for s, pins in facts.SOCKET_PINS.items()}
+SWITCH_PINS = {s: tuple(harness_pin(p) for p in pins) for s, pins in facts.SWITCH_PINS.items()}
+AXIS_ORDER = facts.AXIS_LETTERS
 # The label M119 uses for each joint's switches.
-SWITCH_LABELS = {"X": "x", "Y": "y", "Z": "z", "A": "a"}
-IR_PIN = "H3"        # D6, OC4A: Timer4 makes the carrier
-LIGHT_PIN = "H6"     # D9, the RAMPS MOSFET the firmware switches (hw/pins.h)
-ML_L3_US = (2000, 27830, 390, 1580, 410, 3580, 400)
-AXIS_ORDER = ("X", "Y", "Z", "A")
+SWITCH_LABELS = {letter: letter.lower() for letter in AXIS_ORDER}
+IR_PIN = harness_pin(facts.IR_PIN)
+LIGHT_PIN = harness_pin(facts.LIGHT_PIN)
+ML_L3_US = facts.ML_L3_US
 
 
 @dataclass(frozen=True)

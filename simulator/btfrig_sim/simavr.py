@@ -15,12 +15,12 @@ import threading
 from pathlib import Path
 from typing import Callable
 
+from btfrig.firmware_facts import STEP_ISR_VECTOR
+
 from .eventlog import EventLog, SimulatorError
 from .rigmodel import RigModel, harness_settings, rig_model
 
 HARNESS = Path(__file__).resolve().parents[1] / "simavr" / "build" / "btfrig-simavr"
-# TIMER1_COMPA on the ATmega2560: the firmware's step interrupt (see docs/simulator.md).
-STEP_ISR_VECTOR = 17
 
 
 def startup_failure(first_line: str, stderr: str) -> str:

@@ -48,9 +48,10 @@ void m241(const GcodeCommand& c) {
     bool any = false;
     for (const char* l = kLetters; *l; ++l) any |= c.has_value(*l);
     if (!any) return report_shutter();
-    if (!check('C', c, 1000, 500000) || !check('R', c, 1, 10) || !check('G', c, 0, 65535) ||
+    if (!check('C', c, kCarrierHzMin, kCarrierHzMax) || !check('R', c, kFramesMin, kFramesMax) ||
+        !check('G', c, kGapMsMin, kGapMsMax) ||
         !check('N', c, 1, kShutterMaxEntries) || !check('I', c, 0, kShutterMaxEntries - 1) ||
-        !check('D', c, 1, 65535))
+        !check('D', c, kDurationUsMin, kDurationUsMax))
         return;
     if (c.has_value('I') != c.has_value('D')) return print_error(FS("M241: I and D go together"));
     ShutterSettings& t = g.settings.shutter;

@@ -143,7 +143,7 @@ void m92(const GcodeCommand& c) {
     StepRatio r[kAxes];
     for (uint8_t i = 0; i < kAxes; ++i) {
         const char l = kAxisLetters[i];
-        if (c.has_value(l) && (!in_range(92, l, c[l], 1, 4000000000LL, false) ||
+        if (c.has_value(l) && (!in_range(92, l, c[l], kStepsPerDegreeMicroMin, kStepsPerDegreeMicroMax, false) ||
                                !ratio_from_micro(c.micro(l), &r[i])))
             return;
     }
@@ -161,7 +161,7 @@ void m350(const GcodeCommand& c) {
     if (!any_axis(c)) return report_m350();
     for (uint8_t i = 0; i < kAxes; ++i) {
         const char l = kAxisLetters[i];
-        if (c.has_value(l) && !in_range(350, l, c[l], 1, 256, true)) return;
+        if (c.has_value(l) && !in_range(350, l, c[l], kMicrostepsMin, kMicrostepsMax, true)) return;
     }
     if (!wait_motion()) return;
     uint8_t mask = 0;
@@ -188,9 +188,9 @@ void m730(const GcodeCommand& c) {
         return;
     }
     if (!setting) return report_m730(static_cast<uint8_t>(axis));
-    if ((c.has_value('S') && !in_range(730, 'S', c['S'], 1, 10000, true)) ||
-        (c.has_value('T') && !in_range(730, 'T', c['T'], 1, 1000, true)) ||
-        (c.has_value('P') && !in_range(730, 'P', c['P'], 1, 1000, true)))
+    if ((c.has_value('S') && !in_range(730, 'S', c['S'], kFullStepsPerRevMin, kFullStepsPerRevMax, true)) ||
+        (c.has_value('T') && !in_range(730, 'T', c['T'], kGearTeethMin, kGearTeethMax, true)) ||
+        (c.has_value('P') && !in_range(730, 'P', c['P'], kGearTeethMin, kGearTeethMax, true)))
         return;
     if (!wait_motion()) return;
     AxisSettings& a = g.settings.axis[axis];
@@ -206,7 +206,7 @@ void m208(const GcodeCommand& c) {
     const bool minima = c.has_value('S') && c.integer('S') == 1;
     Settings before = g.settings;
     set_axes(c, 208, minima ? &AxisSettings::soft_min_udeg : &AxisSettings::soft_max_udeg,
-             -2000000000LL, 2000000000LL);
+             kAngleMicroMin, kAngleMicroMax);
     for (uint8_t i = 0; i < kAxes; ++i) {
         const AxisSettings& a = g.settings.axis[i];
         if (a.soft_min_udeg < a.soft_max_udeg) continue;
@@ -298,16 +298,16 @@ bool run_settings(const GcodeCommand& c) {
         } else if (c.has('Z')) {
             print_error(FS("M731: Z has no endstop"));
         } else {
-            set_axes(c, 731, &AxisSettings::home_udeg, -2000000000LL, 2000000000LL);
+            set_axes(c, 731, &AxisSettings::home_udeg, kAngleMicroMin, kAngleMicroMax);
         }
         return true;
     case 201:
         if (!any_axis(c)) report_axes(201, &AxisSettings::max_accel_udeg_s2);
-        else set_axes(c, 201, &AxisSettings::max_accel_udeg_s2, 1, 2000000000LL);
+        else set_axes(c, 201, &AxisSettings::max_accel_udeg_s2, kRateMicroMin, kRateMicroMax);
         return true;
     case 203:
         if (!any_axis(c)) report_axes(203, &AxisSettings::max_speed_udeg_s);
-        else set_axes(c, 203, &AxisSettings::max_speed_udeg_s, 1, 2000000000LL);
+        else set_axes(c, 203, &AxisSettings::max_speed_udeg_s, kRateMicroMin, kRateMicroMax);
         return true;
     case 208: m208(c); return true;
     case 211:

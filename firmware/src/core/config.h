@@ -1,14 +1,14 @@
-// Fixed sizes and rates of the firmware (the rig's own numbers are settings).
+// Fixed sizes and rates of the firmware (the rig's own numbers are settings). Those the
+// simavr harness, the twin or the host also need come from facts.h, generated from
+// firmware/facts.yaml (axes, planner size, step tick, minimum step rate, busy cadence,
+// default feed, homing, the ML-L3 frame, the settings ranges); the rest are the
+// firmware's own.
 #pragma once
 #include <stdint.h>
 
-#define BTFRIG_VERSION "0.1.0"
+#include "facts.h"
 
-constexpr uint8_t kAxes = 4;               // X (S1), Y (S2), Z (S3), A (S4)
-constexpr char kAxisLetters[kAxes + 1] = "XYZA";
 constexpr uint8_t kCommandQueue = 4;       // commands read ahead (Marlin's BUFSIZE)
-constexpr uint8_t kPlannerBlocks = 16;     // must be a power of two
-constexpr uint32_t kStepTickHz = 40000;    // the step interrupt's highest rate (Timer1)
 constexpr uint32_t kStepTimerHz = 2000000; // Timer1's clock: 16 MHz / 8
 constexpr uint32_t kStepTickMinHz = 4000;  // its lowest rate, for slow moves
 constexpr uint8_t kTicksPerStep = 8;       // tick rate = 8 x the block's nominal step rate
@@ -21,8 +21,4 @@ constexpr float kTickCycles = 220.0f;
 constexpr float kStepEventCycles = 100.0f;  // a step event's fixed part ...
 constexpr float kAxisStepCycles = 100.0f;   // ... and its part per moving axis
 constexpr float kStepCpuBudget = 0.8f * 16000000.0f;
-constexpr float kMinStepRate = 100.0f;     // steps/s where a move starts and ends
 constexpr float kSlowestStepRate = 1.0f;   // steps/s: no move is slower than this
-constexpr uint32_t kBusyIntervalMs = 2000; // "echo:busy: processing" cadence
-constexpr int64_t kDefaultFeedUdegMin = 6000LL * 1000000; // 100 deg/s: axis limits rule
-constexpr uint8_t kShutterMaxEntries = 16;

@@ -12,8 +12,6 @@ namespace machine_detail {
 
 namespace {
 
-constexpr int64_t kBackOffUdeg = 2000000;
-
 enum class HomeResult : uint8_t { kHomed, kNotFound, kStuck, kAborted };
 
 // Moves `axis` by udeg (signed) at speed; true if it ended on the switch (homing move).
@@ -34,17 +32,17 @@ bool home_move(uint8_t axis, int64_t udeg, float speed, bool homing, bool* abort
 HomeResult home_axis(uint8_t axis) {
     const AxisSettings& a = g.settings.axis[axis];
     const int8_t dir = rig_defaults::kHomeDir[axis];
-    const float fast = deg(a.max_speed_udeg_s) / 2.0f;
+    const float fast = deg(a.max_speed_udeg_s) / kHomingApproachSpeedDivisor;
     const int64_t span = static_cast<int64_t>(a.soft_max_udeg) - a.soft_min_udeg;
     bool aborted = false;
     const bool found = home_move(axis, dir * (span + span / 2), fast, true, &aborted);
     if (aborted) return HomeResult::kAborted;
     if (!found) return HomeResult::kNotFound;
-    home_move(axis, -dir * kBackOffUdeg, fast, false, &aborted);
+    home_move(axis, -dir * kHomingBackOffUdeg, fast, false, &aborted);
     if (aborted) return HomeResult::kAborted;
     const uint8_t bit = static_cast<uint8_t>(1 << (2 * axis + (dir > 0 ? 1 : 0)));
     if (hal::endstops_triggered() & bit) return HomeResult::kStuck;
-    const bool again = home_move(axis, dir * 2 * kBackOffUdeg, fast / 4.0f, true, &aborted);
+    const bool again = home_move(axis, dir * 2 * kHomingBackOffUdeg, fast / kHomingRebumpSpeedDivisor, true, &aborted);
     if (aborted) return HomeResult::kAborted;
     if (!again) return HomeResult::kNotFound;
     int32_t counts[kAxes];

@@ -161,7 +161,7 @@ void take_line() {
 bool allowed_when_stopped(const GcodeCommand& c) {
     if (c.letter != 'M') return false;
     switch (c.code) {
-    case 105: case 110: case 114: case 115: case 119: case 503: case 999: return true;
+    BTFRIG_CASES_ALLOWED_WHEN_STOPPED return true;
     default: return false;
     }
 }
@@ -173,9 +173,7 @@ bool run_general(const GcodeCommand& c) {
         return true;  // the line protocol has already taken the number
     case 115:
         print(FS("FIRMWARE_NAME:btfrig " BTFRIG_VERSION " PROTOCOL_VERSION:1.0 MACHINE_TYPE:btfrig"
-                 " AXIS_COUNT:4 EXTRUDER_COUNT:0\n"
-                 "Cap:EEPROM:1\nCap:EMERGENCY_PARSER:1\nCap:IR_SHUTTER:1\nCap:LIGHT_GEAR:1\n"
-                 "Cap:ENDSTOP_HOMING:1\n"));
+                 " AXIS_COUNT:4 EXTRUDER_COUNT:0\n" BTFRIG_CAPABILITIES));
         return true;
     case 999:
         g.stopped = false;

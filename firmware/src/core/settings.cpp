@@ -4,11 +4,6 @@
 
 #include "rig_defaults.h"
 
-// Nikon ML-L3: multiCameraIrControl's timings (mark 2000, space 27830, mark 390,
-// space 1580, mark 410, space 3580, mark 400 us), sent twice about 63 ms apart as the
-// remote does (rei-labs.net measured a 62 ms gap), on a 38.4 kHz carrier.
-static const uint16_t kMlL3[] = {2000, 27830, 390, 1580, 410, 3580, 400};
-
 void default_settings(Settings* s) {
     memset(s, 0, sizeof(*s));
     for (uint8_t i = 0; i < kAxes; ++i) {
@@ -25,27 +20,28 @@ void default_settings(Settings* s) {
         a.home_udeg = rig_defaults::kHomeUdeg[i];
     }
     s->soft_limits = 1;
-    s->shutter.carrier_hz = 38400;
-    s->shutter.frames = 2;
-    s->shutter.gap_ms = 63;
-    s->shutter.count = sizeof(kMlL3) / sizeof(kMlL3[0]);
-    for (uint8_t i = 0; i < s->shutter.count; ++i) s->shutter.durations_us[i] = kMlL3[i];
+    s->shutter.carrier_hz = kIrCarrierHz;
+    s->shutter.frames = kIrFrames;
+    s->shutter.gap_ms = kIrGapMs;
+    // The Nikon ML-L3 frame, from facts.h.
+    s->shutter.count = sizeof(kMlL3Us) / sizeof(kMlL3Us[0]);
+    for (uint8_t i = 0; i < s->shutter.count; ++i) s->shutter.durations_us[i] = kMlL3Us[i];
 }
 
 bool settings_valid(const Settings& s) {
     for (const AxisSettings& a : s.axis) {
-        if (a.full_steps_per_rev < 1 || a.full_steps_per_rev > 10000) return false;
-        if (a.microsteps < 1 || a.microsteps > 256) return false;
-        if (a.driven_teeth < 1 || a.driven_teeth > 1000) return false;
-        if (a.pinion_teeth < 1 || a.pinion_teeth > 1000) return false;
+        if (a.full_steps_per_rev < kFullStepsPerRevMin || a.full_steps_per_rev > kFullStepsPerRevMax) return false;
+        if (a.microsteps < kMicrostepsMin || a.microsteps > kMicrostepsMax) return false;
+        if (a.driven_teeth < kGearTeethMin || a.driven_teeth > kGearTeethMax) return false;
+        if (a.pinion_teeth < kGearTeethMin || a.pinion_teeth > kGearTeethMax) return false;
         if (!a.ratio.num || !a.ratio.den || a.ratio.den > 1000000) return false;
         if (a.max_speed_udeg_s <= 0 || a.max_accel_udeg_s2 <= 0) return false;
         if (a.soft_min_udeg >= a.soft_max_udeg) return false;
     }
     if (s.soft_limits > 1) return false;
     const ShutterSettings& t = s.shutter;
-    if (t.carrier_hz < 1000 || t.carrier_hz > 500000) return false;
-    if (t.frames < 1 || t.frames > 10 || t.count < 1 || t.count > kShutterMaxEntries) return false;
+    if (t.carrier_hz < kCarrierHzMin || t.carrier_hz > kCarrierHzMax) return false;
+    if (t.frames < kFramesMin || t.frames > kFramesMax || t.count < 1 || t.count > kShutterMaxEntries) return false;
     return true;
 }
 
@@ -60,8 +56,8 @@ uint16_t crc16_ccitt(const uint8_t* data, uint16_t size, uint16_t crc) {
 }
 
 void settings_to_image(const Settings& s, uint8_t* image) {
-    image[0] = 'B';
-    image[1] = 'T';
+    image[0] = kEepromMagic[0];
+    image[1] = kEepromMagic[1];
     image[2] = kSettingsVersion;
     image[3] = sizeof(Settings) & 0xFF;
     image[4] = sizeof(Settings) >> 8;
@@ -72,7 +68,7 @@ void settings_to_image(const Settings& s, uint8_t* image) {
 }
 
 bool settings_from_image(const uint8_t* image, Settings* s) {
-    if (image[0] != 'B' || image[1] != 'T' || image[2] != kSettingsVersion) return false;
+    if (image[0] != kEepromMagic[0] || image[1] != kEepromMagic[1] || image[2] != kSettingsVersion) return false;
     if (image[3] != (sizeof(Settings) & 0xFF) || image[4] != (sizeof(Settings) >> 8)) return false;
     const uint16_t crc = crc16_ccitt(image, 5 + sizeof(Settings));
     if ((crc & 0xFF) != image[5 + sizeof(Settings)] || (crc >> 8) != image[6 + sizeof(Settings)])

@@ -34,8 +34,6 @@ struct Settings {
     ShutterSettings shutter;
 };
 
-constexpr uint8_t kSettingsVersion = 1;
-
 // Factory defaults: the rig file's values and the Nikon ML-L3 frame.
 void default_settings(Settings* s);
 

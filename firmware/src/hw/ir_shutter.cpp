@@ -63,6 +63,8 @@ void begin_entry() {
 
 }  // namespace
 
+static_assert(IR_PORT_LETTER == 'H' && IR_BIT == 3, "Timer4 drives the carrier on OC4A, which is PH3");
+
 void ir_init() {
     IR_PORT &= ~_BV(IR_BIT);
     IR_DDR |= _BV(IR_BIT);

@@ -24,7 +24,7 @@ struct Run {
     uint32_t done;      // step events so far
     int32_t error[kAxes];
     int8_t dir[kAxes];  // +1 / -1 added to the count per step
-    uint8_t watch_e, watch_j, watch_d;  // end-stop bits to watch in PINE, PINJ, PIND
+    uint8_t watch_e, watch_j, watch_d;  // end-stop bits to watch on X's, Y's and A's switch port
 };
 
 Run run;
@@ -37,6 +37,15 @@ volatile bool homing_hit;
 constexpr uint8_t active_xor(uint8_t axis, uint8_t bit_min, uint8_t bit_max) {
     return rig_defaults::kEndstopActiveLow[axis] ? static_cast<uint8_t>(_BV(bit_min) | _BV(bit_max)) : 0;
 }
+// The interrupt reads each axis's two switches with one port read, steps X and Y with
+// one write, and sets up each port's pins together: the pin map must keep them so.
+static_assert(X_MIN_PORT_LETTER == X_MAX_PORT_LETTER && Y_MIN_PORT_LETTER == Y_MAX_PORT_LETTER &&
+              A_MIN_PORT_LETTER == A_MAX_PORT_LETTER, "an axis's switches share a port");
+static_assert(X_STEP_PORT_LETTER == Y_STEP_PORT_LETTER && X_DIR_PORT_LETTER == X_STEP_PORT_LETTER &&
+              Y_DIR_PORT_LETTER == X_STEP_PORT_LETTER && Y_EN_PORT_LETTER == X_STEP_PORT_LETTER &&
+              Z_DIR_PORT_LETTER == Z_STEP_PORT_LETTER && A_DIR_PORT_LETTER == A_STEP_PORT_LETTER &&
+              A_EN_PORT_LETTER == A_STEP_PORT_LETTER, "pins set up together share a port");
+static_assert(TIMER1_COMPA_vect_num == kStepIsrVector, "the simavr profiler measures this vector");
 constexpr uint8_t kXorE = active_xor(0, X_MIN_BIT, X_MAX_BIT);
 constexpr uint8_t kXorJ = active_xor(1, Y_MIN_BIT, Y_MAX_BIT);
 constexpr uint8_t kXorD = active_xor(3, A_MIN_BIT, A_MAX_BIT);
@@ -90,19 +99,19 @@ void next_block() {
 }  // namespace
 
 void stepper_init() {
-    DDRF |= _BV(X_STEP_BIT) | _BV(X_DIR_BIT) | _BV(Y_STEP_BIT) | _BV(Y_DIR_BIT) | _BV(Y_EN_BIT);
-    DDRD |= _BV(X_EN_BIT);
-    DDRL |= _BV(Z_STEP_BIT) | _BV(Z_DIR_BIT);
-    DDRK |= _BV(Z_EN_BIT);
-    DDRA |= _BV(A_STEP_BIT) | _BV(A_DIR_BIT) | _BV(A_EN_BIT);
+    X_STEP_DDR |= _BV(X_STEP_BIT) | _BV(X_DIR_BIT) | _BV(Y_STEP_BIT) | _BV(Y_DIR_BIT) | _BV(Y_EN_BIT);
+    X_EN_DDR |= _BV(X_EN_BIT);
+    Z_STEP_DDR |= _BV(Z_STEP_BIT) | _BV(Z_DIR_BIT);
+    Z_EN_DDR |= _BV(Z_EN_BIT);
+    A_STEP_DDR |= _BV(A_STEP_BIT) | _BV(A_DIR_BIT) | _BV(A_EN_BIT);
     hal::steppers_enable(0x0F, false);
     // Switch inputs with pull-ups.
-    DDRE &= ~(_BV(X_MIN_BIT) | _BV(X_MAX_BIT));
-    PORTE |= _BV(X_MIN_BIT) | _BV(X_MAX_BIT);
-    DDRJ &= ~(_BV(Y_MIN_BIT) | _BV(Y_MAX_BIT));
-    PORTJ |= _BV(Y_MIN_BIT) | _BV(Y_MAX_BIT);
-    DDRD &= ~(_BV(A_MIN_BIT) | _BV(A_MAX_BIT));
-    PORTD |= _BV(A_MIN_BIT) | _BV(A_MAX_BIT);
+    X_MIN_DDR &= ~(_BV(X_MIN_BIT) | _BV(X_MAX_BIT));
+    X_MIN_PORT |= _BV(X_MIN_BIT) | _BV(X_MAX_BIT);
+    Y_MIN_DDR &= ~(_BV(Y_MIN_BIT) | _BV(Y_MAX_BIT));
+    Y_MIN_PORT |= _BV(Y_MIN_BIT) | _BV(Y_MAX_BIT);
+    A_MIN_DDR &= ~(_BV(A_MIN_BIT) | _BV(A_MAX_BIT));
+    A_MIN_PORT |= _BV(A_MIN_BIT) | _BV(A_MAX_BIT);
     TCCR1A = 0;
     TCCR1B = _BV(WGM12) | _BV(CS11);  // CTC on OCR1A, clk/8
     OCR1A = F_CPU / 8 / kStepTickHz - 1;
@@ -164,9 +173,9 @@ ISR(TIMER1_COMPA_vect) {
     if (stepped & 2) counts[1] += run.dir[1];
     if (stepped & 4) counts[2] += run.dir[2];
     if (stepped & 8) counts[3] += run.dir[3];
-    const uint8_t hit_e = (PINE ^ kXorE) & run.watch_e;
-    const uint8_t hit_j = (PINJ ^ kXorJ) & run.watch_j;
-    const uint8_t hit_d = (PIND ^ kXorD) & run.watch_d;
+    const uint8_t hit_e = (X_MIN_PIN ^ kXorE) & run.watch_e;
+    const uint8_t hit_j = (Y_MIN_PIN ^ kXorJ) & run.watch_j;
+    const uint8_t hit_d = (A_MIN_PIN ^ kXorD) & run.watch_d;
     // ... then falling edges.
     X_STEP_PIN = f;
     Z_STEP_PIN = l;
@@ -244,7 +253,7 @@ bool stepper_homing_hit() { return homing_hit; }
 
 uint8_t endstops_triggered() {
     uint8_t bits = 0;
-    const uint8_t e = PINE ^ kXorE, j = PINJ ^ kXorJ, d = PIND ^ kXorD;
+    const uint8_t e = X_MIN_PIN ^ kXorE, j = Y_MIN_PIN ^ kXorJ, d = A_MIN_PIN ^ kXorD;
     if (rig_defaults::kHasEndstop[0]) {
         if (e & _BV(X_MIN_BIT)) bits |= 1 << 0;
         if (e & _BV(X_MAX_BIT)) bits |= 1 << 1;

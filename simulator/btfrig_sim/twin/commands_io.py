@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from .config import SHUTTER_MAX_ENTRIES
+from .config import RANGES, SHUTTER_MAX_ENTRIES
 from .gcode import Command
 from .stepmath import MICRO, c_trunc_div
 
@@ -46,9 +46,10 @@ def m241(fw: FirmwareTwin, c: Command) -> None:
         fw.println(f"echo:Shutter:{fw.shutter_count} C{s.carrier_hz} R{s.frames} G{s.gap_ms} T"
                    + ",".join(str(d) for d in s.durations_us[: s.count]))
         return
-    if not (_m241_check(fw, c, "C", 1000, 500000) and _m241_check(fw, c, "R", 1, 10)
-            and _m241_check(fw, c, "G", 0, 65535) and _m241_check(fw, c, "N", 1, SHUTTER_MAX_ENTRIES)
-            and _m241_check(fw, c, "I", 0, SHUTTER_MAX_ENTRIES - 1) and _m241_check(fw, c, "D", 1, 65535)):
+    if not (_m241_check(fw, c, "C", *RANGES["carrier_hz"]) and _m241_check(fw, c, "R", *RANGES["frames"])
+            and _m241_check(fw, c, "G", *RANGES["gap_ms"]) and _m241_check(fw, c, "N", 1, SHUTTER_MAX_ENTRIES)
+            and _m241_check(fw, c, "I", 0, SHUTTER_MAX_ENTRIES - 1)
+            and _m241_check(fw, c, "D", *RANGES["duration_us"])):
         return
     if c.has_value("I") != c.has_value("D"):
         fw.println("Error:M241: I and D go together")

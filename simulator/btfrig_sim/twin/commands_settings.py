@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 from btfrig_sim.rigmodel import AXIS_ORDER
 
+from .config import RANGES
 from .gcode import Command
 from .settings import Settings, default_settings
 from .stepmath import MICRO, StepRatio, c_trunc_div, format_fixed, format_micro, ratio_micro
@@ -82,7 +83,7 @@ def m92(fw: FirmwareTwin, c: Command) -> None:
     ratios: dict[int, StepRatio] = {}
     for i, letter in enumerate(AXIS_ORDER):
         if c.has_value(letter):
-            if not _in_range(fw, 92, letter, c, 1, 4_000_000_000, False):
+            if not _in_range(fw, 92, letter, c, *RANGES["steps_per_degree_micro"], False):
                 return
             r = StepRatio.from_micro(c.micro(letter))
             if r is None:
@@ -100,7 +101,7 @@ def m350(fw: FirmwareTwin, c: Command) -> None:
     if not _any_axis(c):
         return _report_m350(fw)
     for letter in AXIS_ORDER:
-        if c.has_value(letter) and not _in_range(fw, 350, letter, c, 1, 256, True):
+        if c.has_value(letter) and not _in_range(fw, 350, letter, c, *RANGES["microsteps"], True):
             return
     fw.wait_motion()
     mask = 0
@@ -132,8 +133,8 @@ def m730(fw: FirmwareTwin, c: Command) -> None:
         return
     if not setting:
         return _report_m730(fw, axis)
-    for letter, hi in (("S", 10000), ("T", 1000), ("P", 1000)):
-        if c.has_value(letter) and not _in_range(fw, 730, letter, c, 1, hi, True):
+    for letter, key in (("S", "full_steps_per_rev"), ("T", "gear_teeth"), ("P", "gear_teeth")):
+        if c.has_value(letter) and not _in_range(fw, 730, letter, c, *RANGES[key], True):
             return
     fw.wait_motion()
     a = fw.settings.axes[axis]
@@ -153,21 +154,21 @@ def m731(fw: FirmwareTwin, c: Command) -> None:
     elif c.has("Z"):
         fw.println("Error:M731: Z has no endstop")
     else:
-        _set_axes(fw, c, 731, "home_udeg", -2_000_000_000, 2_000_000_000)
+        _set_axes(fw, c, 731, "home_udeg", *RANGES["angle_micro"])
 
 
 def m201(fw: FirmwareTwin, c: Command) -> None:
     if not _any_axis(c):
         _report_axes(fw, 201, "max_accel_udeg_s2")
     else:
-        _set_axes(fw, c, 201, "max_accel_udeg_s2", 1, 2_000_000_000)
+        _set_axes(fw, c, 201, "max_accel_udeg_s2", *RANGES["rate_micro"])
 
 
 def m203(fw: FirmwareTwin, c: Command) -> None:
     if not _any_axis(c):
         _report_axes(fw, 203, "max_speed_udeg_s")
     else:
-        _set_axes(fw, c, 203, "max_speed_udeg_s", 1, 2_000_000_000)
+        _set_axes(fw, c, 203, "max_speed_udeg_s", *RANGES["rate_micro"])
 
 
 def m208(fw: FirmwareTwin, c: Command) -> None:
@@ -175,7 +176,7 @@ def m208(fw: FirmwareTwin, c: Command) -> None:
         return _report_m208(fw)
     minima = c.has_value("S") and c.integer("S") == 1
     before = fw.settings.copy()
-    _set_axes(fw, c, 208, "soft_min_udeg" if minima else "soft_max_udeg", -2_000_000_000, 2_000_000_000)
+    _set_axes(fw, c, 208, "soft_min_udeg" if minima else "soft_max_udeg", *RANGES["angle_micro"])
     for i, a in enumerate(fw.settings.axes):
         if a.soft_min_udeg < a.soft_max_udeg:
             continue

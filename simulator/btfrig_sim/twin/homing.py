@@ -11,14 +11,12 @@ from typing import TYPE_CHECKING
 
 from btfrig_sim.rigmodel import AXIS_ORDER
 
+from .config import HOMING_APPROACH_SPEED_DIVISOR, HOMING_BACKOFF_UDEG, HOMING_REBUMP_SPEED_DIVISOR
 from .gcode import Command
 from .stepmath import MICRO, c_trunc_div, udeg_to_steps
 
 if TYPE_CHECKING:
     from .machine import FirmwareTwin
-
-HOMING_BACKOFF_UDEG = 2 * MICRO
-
 
 def home_move(fw: FirmwareTwin, i: int, udeg: int, speed_deg_s: float, homing: bool) -> bool:
     steps = udeg_to_steps(udeg, fw.ratio(i)) or 0
@@ -38,14 +36,14 @@ def home_move(fw: FirmwareTwin, i: int, udeg: int, speed_deg_s: float, homing: b
 def home_axis(fw: FirmwareTwin, i: int) -> str:
     a = fw.settings.axes[i]
     d = fw.home_dir[i]
-    fast = a.max_speed_udeg_s / MICRO / 2.0
+    fast = a.max_speed_udeg_s / MICRO / HOMING_APPROACH_SPEED_DIVISOR
     span = a.soft_max_udeg - a.soft_min_udeg
     if not home_move(fw, i, d * (span + c_trunc_div(span, 2)), fast, True):
         return "not found"
     home_move(fw, i, -d * HOMING_BACKOFF_UDEG, fast, False)
     if fw.switch_triggered(i, "max" if d > 0 else "min"):
         return "stuck"
-    if not home_move(fw, i, d * 2 * HOMING_BACKOFF_UDEG, fast / 4.0, True):
+    if not home_move(fw, i, d * 2 * HOMING_BACKOFF_UDEG, fast / HOMING_REBUMP_SPEED_DIVISOR, True):
         return "not found"
     steps = udeg_to_steps(a.home_udeg, a.ratio) or 0
     fw.counts[i] = steps

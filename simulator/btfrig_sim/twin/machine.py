@@ -26,7 +26,16 @@ from typing import Callable
 from btfrig_sim.rigmodel import AXIS_ORDER, SWITCH_LABELS, RigModel, power_up_steps, rig_model
 
 from . import commands_io, commands_motion, commands_settings
-from .config import BUSY_INTERVAL_S, DEFAULT_FEED_UDEG_MIN, FIRMWARE_VERSION, MIN_STEP_RATE, PLANNER_BLOCKS, STEP_TICK_HZ
+from .config import (
+    ALLOWED_WHEN_STOPPED,
+    BUSY_INTERVAL_S,
+    CAPABILITIES,
+    DEFAULT_FEED_UDEG_MIN,
+    FIRMWARE_VERSION,
+    MIN_STEP_RATE,
+    PLANNER_BLOCKS,
+    STEP_TICK_HZ,
+)
 from .emergency import KILL, QUICK_STOP, EmergencyParser, caught_on_arrival
 from .gcode import Command, ParseStatus, parse_gcode
 from .lineproto import LineReader, LineState, LineStatus, frame_line
@@ -35,7 +44,6 @@ from .motion import Block, plan_block
 from .settings import Settings, default_settings
 from .stepmath import MICRO, StepRatio, steps_to_udeg
 
-ALLOWED_WHEN_STOPPED = {105, 110, 114, 115, 119, 503, 999}
 RESET_CAUSES = {"power-up": "Power-up", "external": "External Reset", "dtr": "External Reset",
                 "watchdog": "Watchdog Reset", "brown-out": "Brown-out Reset"}
 
@@ -478,7 +486,7 @@ def m110(fw: FirmwareTwin, c: Command) -> None:
 def m115(fw: FirmwareTwin, c: Command) -> None:
     fw.println(f"FIRMWARE_NAME:btfrig {FIRMWARE_VERSION} PROTOCOL_VERSION:1.0 MACHINE_TYPE:btfrig "
                "AXIS_COUNT:4 EXTRUDER_COUNT:0")
-    for cap in ("EEPROM", "EMERGENCY_PARSER", "IR_SHUTTER", "LIGHT_GEAR", "ENDSTOP_HOMING"):
+    for cap in CAPABILITIES:
         fw.println(f"Cap:{cap}:1")
 
 

@@ -9,7 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
 
-from btfrig_sim.rigmodel import ML_L3_US, RigModel
+from btfrig import firmware_facts as facts
+from btfrig_sim.rigmodel import RigModel
 
 from .config import SHUTTER_MAX_ENTRIES
 from .stepmath import MICRO, StepRatio
@@ -36,11 +37,12 @@ class AxisSettings:
 class Settings:
     axes: list[AxisSettings]
     soft_limits: int = 1
-    carrier_hz: int = 38400
-    frames: int = 2
-    gap_ms: int = 63
-    count: int = len(ML_L3_US)
-    durations_us: list[int] = field(default_factory=lambda: list(ML_L3_US) + [0] * (SHUTTER_MAX_ENTRIES - len(ML_L3_US)))
+    carrier_hz: int = facts.IR_CARRIER_HZ
+    frames: int = facts.IR_FRAMES
+    gap_ms: int = facts.IR_GAP_MS
+    count: int = len(facts.ML_L3_US)
+    durations_us: list[int] = field(default_factory=lambda: list(facts.ML_L3_US)
+                                    + [0] * (SHUTTER_MAX_ENTRIES - len(facts.ML_L3_US)))
 
     def copy(self) -> "Settings":
         return replace(self, axes=[replace(a) for a in self.axes], durations_us=list(self.durations_us))

@@ -8,6 +8,7 @@
 #include "avr_ioport.h"
 #include "sim_cycle_timers.h"
 #include "sim_io.h"
+#include "firmware_facts.h"
 #include "sim.h"
 
 #define IR_MAX_ENTRIES 32
@@ -148,7 +149,7 @@ int irdecode_init(void)
 	if (config_pin(&sim.config, "ir.pin", &port, &bit) < 0)
 		return 0; /* no IR LED on this rig */
 	ir.irq = avr_io_getirq(sim.avr, AVR_IOCTL_IOPORT_GETIRQ(port), bit);
-	const char *table = config_str(&sim.config, "ir.table_us", "2000,27830,390,1580,410,3580,400");
+	const char *table = config_str(&sim.config, "ir.table_us", FIRMWARE_IR_TABLE_US);
 	char *copy = strdup(table), *save = NULL;
 	for (char *tok = strtok_r(copy, ",", &save); tok && ir.table_len < IR_MAX_ENTRIES;
 	     tok = strtok_r(NULL, ",", &save))
@@ -164,7 +165,7 @@ int irdecode_init(void)
 	ir.mark_gap = (uint64_t)config_int(&sim.config, "ir.mark_gap_us", 150) * per_us;
 	ir.frame_gap = (uint64_t)config_int(&sim.config, "ir.frame_gap_us", 45000) * per_us;
 	ir.repeat_window = (uint64_t)config_int(&sim.config, "ir.repeat_window_us", 150000) * per_us;
-	ir.frames_per_shutter = (int)config_int(&sim.config, "ir.frames_per_shutter", 2);
+	ir.frames_per_shutter = (int)config_int(&sim.config, "ir.frames_per_shutter", FIRMWARE_IR_FRAMES);
 	avr_irq_register_notify(ir.irq, on_ir, NULL);
 	return 0;
 }
