@@ -28,10 +28,10 @@ import numpy as np
 import rawpy
 
 from btfrig.atomic_file import write_atomic
-from btfrig.plan import load_plan
-from btfrig.plan_gcode import check_rig_settings, session_gcode
+from btfrig.planning.plan_file import load_plan
+from btfrig.link.plan_gcode import check_rig_settings, session_gcode
 from btfrig.rig import load_rig
-from btfrig.riglink import RigLink
+from btfrig.link.riglink import RigLink
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -87,7 +87,7 @@ def contact_sheet(raws: list[Path], out: Path, *, columns: int = 11, thumb: int 
     ok, png = cv2.imencode(".png", cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
     if not ok:
         raise SystemExit(f"demo: OpenCV could not encode the contact sheet {out}")
-    write_atomic(out, png.tobytes())  # every file the software writes is atomic (ARCHITECTURE.md)
+    write_atomic(out, png.tobytes())  # every file the software writes is atomic (docs/architecture.md)
 
 
 def main(argv: list[str] | None = None) -> int:

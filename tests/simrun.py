@@ -6,7 +6,7 @@ from pathlib import Path
 
 import yaml
 
-from btfrig.riglink import RigLink
+from btfrig.link.riglink import RigLink
 
 
 def quick_rig(rig_path: Path, out_dir: Path, *, speed_factor: float = 4.0, accel_factor: float = 16.0,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import rawpy
 
-from btfrig.kinematics import angles
+from btfrig.planning.kinematics import angles
 from btfrig.rig import load_rig
 from btfrig_sim.camera import Corduroy, CorduroyParams, SyntheticCamera, bonn_direction
 from btfrig_sim.camera.targets import WHITE_CARD_ALBEDO

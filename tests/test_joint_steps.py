@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from btfrig import joint_steps, kinematics
+from btfrig.planning import joint_steps, kinematics
 from btfrig.rig import JOINT_NAMES, load_rig
 
 

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from btfrig import kinematics as k
+from btfrig.planning import kinematics as k
 from btfrig.rig import JOINT_NAMES, load_rig, parse_rig
-from btfrig.schemes import named_scheme
+from btfrig.planning.schemes import named_scheme
 
 ROUND_TRIP_RAD = 1e-9
 
@@ -102,7 +102,7 @@ def test_every_non_coincident_ubo81_pair_is_reachable(rig):
     assert set(np.flatnonzero(~res.ok).tolist()) == set(np.flatnonzero(li == vi).tolist())
     assert all(res.reason[i] == "too_close_to_lens" for i in np.flatnonzero(~res.ok))
     q = res.joint_deg[res.ok]
-    assert np.abs(q[:, :2]).max() <= 75 + 1e-9  # ARCHITECTURE: |S1|, |S2| <= 75°
+    assert np.abs(q[:, :2]).max() <= 75 + 1e-9  # docs/architecture.md: |S1|, |S2| <= 75°
     # ... and α between 14.1° and 150° (the closest and the farthest pairs of the set).
     assert q[:, 3].min() == pytest.approx(14.106, abs=1e-3)
     assert q[:, 3].max() == pytest.approx(150.0, abs=1e-9)

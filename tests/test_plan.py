@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import yaml
 
-from btfrig import joint_steps, kinematics
+from btfrig.planning import joint_steps, kinematics
 from btfrig.errors import ConfigError
-from btfrig.plan import Plan, load_plan, save_plan
-from btfrig.planner import build_plan
+from btfrig.planning.plan_file import Plan, load_plan, save_plan
+from btfrig.planning.planner import build_plan
 from btfrig.rig import JOINT_NAMES, load_rig
 
 

@@ -8,7 +8,7 @@ import json
 import pytest
 
 from btfrig.commands import plan as plan_command
-from btfrig.plan import load_plan
+from btfrig.planning.plan_file import load_plan
 from btfrig.rig import load_rig
 
 

@@ -6,9 +6,9 @@ from fractions import Fraction
 
 import pytest
 
-from btfrig.plan_gcode import (GcodeError, capture_blocks, degrees_for_steps, firmware_steps, rig_setup_gcode,
+from btfrig.link.plan_gcode import (GcodeError, capture_blocks, degrees_for_steps, firmware_steps, rig_setup_gcode,
                                session_gcode)
-from btfrig.planner import build_plan
+from btfrig.planning.planner import build_plan
 from btfrig.rig import load_rig
 
 

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from btfrig.plan import load_plan
-from btfrig.plan_gcode import session_gcode
-from btfrig.riglink import RigLink
+from btfrig.planning.plan_file import load_plan
+from btfrig.link.plan_gcode import session_gcode
+from btfrig.link.riglink import RigLink
 from btfrig.rig import load_rig
 from btfrig_sim.simavr import SimavrRig
 from btfrig_sim.twin.rig import TwinRig

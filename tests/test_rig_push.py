@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from btfrig.plan_gcode import GcodeError, check_rig_settings, degrees_for_steps, rig_setup_gcode
+from btfrig.link.plan_gcode import GcodeError, check_rig_settings, degrees_for_steps, rig_setup_gcode
 from btfrig.rig import load_rig
-from btfrig.riglink import RigLink
+from btfrig.link.riglink import RigLink
 from btfrig_sim.simavr import SimavrRig
 from btfrig_sim.twin.rig import TwinRig
 

@@ -10,7 +10,8 @@ import tty
 
 import pytest
 
-from btfrig.riglink import FirmwareError, LinkError, LinkTimeout, RigLink, numbered, parse_counts
+from btfrig.link.line_protocol import FirmwareError, LinkError, LinkTimeout, numbered, parse_counts
+from btfrig.link.riglink import RigLink
 from btfrig_sim.ptywatch import OpenWatcher
 from btfrig_sim.twin import FirmwareTwin
 from btfrig_sim.twin.rig import TwinRig

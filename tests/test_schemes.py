@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from btfrig.errors import ConfigError
-from btfrig.schemes import PRODUCTS, load_scheme_file, named_scheme, product
+from btfrig.planning.schemes import PRODUCTS, load_scheme_file, named_scheme, product
 
 
 @pytest.mark.parametrize("name, count", [("ubo81", 81), ("azari22", 22), ("filipA", 11), ("filipB", 11)])

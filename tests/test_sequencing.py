@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from btfrig import sequencing as sq
-from btfrig.motion_time import MoveModel, trapezoid_time
+from btfrig.planning import sequencing as sq
+from btfrig.planning.motion_time import MoveModel, trapezoid_time
 from btfrig.rig import load_rig
 
 CONT = np.array([False, False, True, False])

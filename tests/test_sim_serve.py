@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import rawpy
 
-from btfrig.riglink import RigLink
+from btfrig.link.riglink import RigLink
 
 
 def start(args: list[str]) -> tuple[subprocess.Popen, str]:

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from btfrig.riglink import LinkError, RigLink
+from btfrig.link.line_protocol import LinkError
+from btfrig.link.riglink import RigLink
 from btfrig_sim.rigmodel import ML_L3_US
 from btfrig_sim.simavr import HARNESS, SimavrRig
 

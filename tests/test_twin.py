@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from btfrig.riglink import RigLink
+from btfrig.link.riglink import RigLink
 from btfrig_sim.twin import FirmwareTwin
 from btfrig_sim.twin.transport import TwinPort
 

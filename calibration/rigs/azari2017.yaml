@@ -1,5 +1,5 @@
 # The thesis rig (Azari 2018, chapter 5 and appendix C), with the default geometry of
-# docs/ARCHITECTURE: world origin at the sample centre, +Z towards the fixed camera.
+# docs/architecture.md: world origin at the sample centre, +Z towards the fixed camera.
 #
 # This file is the one source of truth for the rig. The host validates it (pydantic
 # models in btfrig.rig), pushes its values to the firmware at connect, and the

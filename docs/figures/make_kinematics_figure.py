@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from btfrig import kinematics as k  # noqa: E402
+from btfrig.planning import kinematics as k  # noqa: E402
 from btfrig.rig import load_rig  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "kinematics.png"

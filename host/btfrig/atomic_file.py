@@ -1,6 +1,6 @@
 """Writing a file so that readers see the old file or the whole new one, never half.
 
-The convention of ARCHITECTURE.md: a temporary name in the same folder, fsync, rename
+The convention of docs/architecture.md: a temporary name in the same folder, fsync, rename
 over the target, fsync the folder so the rename itself survives a power cut.
 """
 

@@ -2,6 +2,8 @@
 
 Each command module exposes ``register(subparsers)``, which adds its parser and sets
 ``func`` to a callable taking the parsed arguments and returning an exit code.
+Distributions outside the host package (the simulator's `btfrig sim`) add subcommands
+through the ``btfrig.commands`` entry-point group, which names such a ``register``.
 """
 
 from __future__ import annotations
@@ -9,9 +11,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from importlib.metadata import entry_points
 
-# Order is the order of `btfrig --help`.
-COMMAND_MODULES = ("plan", "sim", "iqm")
+# Order is the order of `btfrig --help`; entry-point commands follow, by name.
+COMMAND_MODULES = ("plan", "iqm")
+ENTRY_POINT_GROUP = "btfrig.commands"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -20,6 +24,9 @@ def build_parser() -> argparse.ArgumentParser:
     for name in COMMAND_MODULES:
         module = importlib.import_module(f"btfrig.commands.{name}")
         module.register(subparsers)
+    plugins = {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}  # one per name, if installed twice
+    for name in sorted(plugins):
+        plugins[name].load()(subparsers)
     return parser
 
 

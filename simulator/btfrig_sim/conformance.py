@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
-from btfrig.riglink import checksum
+from btfrig.link.line_protocol import checksum
 
 
 class Rig(Protocol):

@@ -27,11 +27,11 @@ import time
 import numpy as np
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
-from btfrig import joint_steps
-from btfrig.motion_time import MoveModel
-from btfrig.planner import build_plan, motion_times, plan_targets, sequence, start_pose_steps
+from btfrig.planning import joint_steps
+from btfrig.planning.motion_time import MoveModel
+from btfrig.planning.planner import build_plan, motion_times, plan_targets, sequence, start_pose_steps
 from btfrig.rig import load_rig
-from btfrig.sequencing import MoveCosts, order_poses
+from btfrig.planning.sequencing import MoveCosts, order_poses
 from tests.bench.report import write_section
 
 ORTOOLS_SECONDS = {"azari22:azari22": 30, "btf-c": 15}

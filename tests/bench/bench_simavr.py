@@ -17,9 +17,9 @@ from pathlib import Path
 
 import pytest
 
-from btfrig.plan_gcode import session_gcode
-from btfrig.planner import build_plan
-from btfrig.riglink import RigLink
+from btfrig.link.plan_gcode import session_gcode
+from btfrig.planning.planner import build_plan
+from btfrig.link.riglink import RigLink
 from btfrig.rig import load_rig
 from btfrig_sim.rigmodel import ML_L3_US, power_up_steps, rig_model
 from btfrig_sim.simavr import SimavrRig

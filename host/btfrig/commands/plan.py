@@ -34,9 +34,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     # Imported here so `btfrig --help` stays quick.
-    from btfrig.plan import save_plan
-    from btfrig.plan_plot import plot_format, plot_plan
-    from btfrig.planner import build_plan
+    from btfrig.planning.plan_file import save_plan
+    from btfrig.planning.plan_plot import plot_format, plot_plan
+    from btfrig.planning.planner import build_plan
     from btfrig.rig import load_rig
 
     try:

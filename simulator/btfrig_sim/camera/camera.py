@@ -2,7 +2,7 @@
 
 Each `capture` renders what the camera sees at a rig pose, runs it through the sensor
 model and writes the next DSC_NNNN.dng into the output folder atomically, like a camera
-tethered to a computer. Geometry comes from the rig file through `btfrig.kinematics`.
+tethered to a computer. Geometry comes from the rig file through `btfrig.planning.kinematics`.
 
 Radiometry: a pixel collects `white_e_per_s · π · L/E⊥` photo-electrons per second per
 colour channel (in camera RGB), times the lens's natural cos⁴ fall-off, where L/E⊥ is
@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 
 from btfrig.errors import BtfrigError
-from btfrig.kinematics import camera_direction_world, forward, light_direction_world, sample_rotation
+from btfrig.planning.kinematics import camera_direction_world, forward, light_direction_world, sample_rotation
 
 from . import dng
 from .colour import CameraColour
@@ -264,7 +264,7 @@ class SyntheticCamera:
     # --- ground truth -----------------------------------------------------------------
 
     def sample_directions(self, joint_deg: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
-        """(ωi, ωo) in the sample frame at the sample's centre, as btfrig.kinematics says."""
+        """(ωi, ωo) in the sample frame at the sample's centre, as btfrig.planning.kinematics says."""
         return forward(self.rig, self._check_joints(joint_deg))
 
     def project_sample_points(self, joint_deg: dict[str, float], points_mm: np.ndarray) -> np.ndarray:

@@ -1,8 +1,8 @@
 """Sampling schemes (sets of directions) and BTF products (light scheme × view scheme).
 
-The named schemes are the thesis's tables 5.1 to 5.3 (ARCHITECTURE.md, "Sampling
-schemes"): rings of constant θ with evenly spaced φ starting at 0°. A user scheme is a
-YAML file holding either an explicit list of directions or rings (docs/sampling-schemes.md).
+The named schemes are the thesis's tables 5.1 to 5.3 (docs/sampling-schemes.md): rings
+of constant θ with evenly spaced φ starting at 0°. A user scheme is a YAML file holding
+either an explicit list of directions or rings.
 
 A product is written ``LIGHT:VIEW`` (each side a named scheme or a scheme file) or by
 one of the product names of `PRODUCTS`.

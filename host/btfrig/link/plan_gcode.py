@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from btfrig.errors import BtfrigError
-from btfrig.plan import Plan
+from btfrig.planning.plan_file import Plan
 from btfrig.rig import Rig
 
 MICRO = 1_000_000

@@ -12,7 +12,7 @@ matplotlib.use("Agg")  # files only; no display on the rig's host or in CI
 import matplotlib.pyplot as plt  # noqa: E402
 
 from btfrig.errors import BtfrigError  # noqa: E402
-from btfrig.plan import Plan, write_atomic  # noqa: E402
+from btfrig.planning.plan_file import Plan, write_atomic  # noqa: E402
 
 # Formats matplotlib's Agg canvas writes without extra libraries, by file suffix.
 PLOT_FORMATS = ("png", "svg", "pdf")

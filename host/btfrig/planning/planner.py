@@ -5,10 +5,10 @@
    pairs above all) are dropped (`skip`) or have their light moved to the nearest
    reachable direction (`shift`, the default, as in the Bonn data).
 3. Inverse kinematics for every pair; what no pose reaches is listed with the reason.
-4. The captures are ordered for least motion time (btfrig.sequencing).
+4. The captures are ordered for least motion time (btfrig.planning.sequencing).
 5. The turntable is unwound along that order (the equivalent angles inside the
-   cable's travel that cost least motion, btfrig.sequencing.unwind), then every joint is quantised to integer
-   microsteps on its absolute position (btfrig.joint_steps).
+   cable's travel that cost least motion, btfrig.planning.sequencing.unwind), then every joint is quantised to integer
+   microsteps on its absolute position (btfrig.planning.joint_steps).
 6. Achieved directions, angle errors and move times come from those integer steps.
 """
 
@@ -20,11 +20,11 @@ from typing import Literal
 
 import numpy as np
 
-from btfrig import kinematics, joint_steps, schemes
-from btfrig.motion_time import MoveModel
-from btfrig.plan import Capture, Directions, Dropped, Plan
+from btfrig.planning import kinematics, joint_steps, schemes
+from btfrig.planning.motion_time import MoveModel
+from btfrig.planning.plan_file import Capture, Directions, Dropped, Plan
 from btfrig.rig import JOINT_NAMES, Rig
-from btfrig.sequencing import order_poses, unwind
+from btfrig.planning.sequencing import order_poses, unwind
 
 Policy = Literal["skip", "shift"]
 COINCIDENT_RAD = 1e-9

@@ -1,4 +1,8 @@
-"""`btfrig sim serve`: run a simulated rig (the firmware in simavr, or the Python twin)."""
+"""`btfrig sim serve`: run a simulated rig (the firmware in simavr, or the Python twin).
+
+The simulator adds this subcommand to the `btfrig` CLI through the `btfrig.commands` entry
+point (see pyproject.toml), so the host package never imports the simulator.
+"""
 
 from __future__ import annotations
 

@@ -12,33 +12,11 @@ It runs unchanged against the real board, the firmware in simavr and the Python 
 
 from __future__ import annotations
 
-import re
 import time
-from dataclasses import dataclass, field
 from typing import Protocol
 
-from btfrig.errors import BtfrigError
-
-BAUD = 115200
-_RESEND = re.compile(r"^(?:resend|rs)[: ]\s*(\d+)", re.IGNORECASE)
-_LINE_ERRORS = ("Line Number is not Last Line Number+1", "checksum mismatch",
-                "No Checksum with line number", "No Line Number with checksum")
-
-
-class LinkError(BtfrigError):
-    """The link to the firmware failed (port lost, board reset, resends exhausted)."""
-
-
-class LinkTimeout(LinkError):
-    """The firmware said nothing for too long."""
-
-
-class FirmwareError(BtfrigError):
-    """The firmware answered a command with an `Error:` line."""
-
-    def __init__(self, message: str, reply: "Reply") -> None:
-        super().__init__(message)
-        self.reply = reply
+from btfrig.link.line_protocol import (BAUD, FirmwareError, LinkError, LinkTimeout, Reply, is_line_error, numbered,
+                                       parse_counts, resend_request)
 
 
 class SerialLike(Protocol):
@@ -47,56 +25,6 @@ class SerialLike(Protocol):
     def write(self, data: bytes) -> int | None: ...
     def readline(self) -> bytes: ...
     def close(self) -> None: ...
-
-
-@dataclass
-class Reply:
-    """Everything the firmware printed for one command, up to and including its ok."""
-
-    command: str
-    line_number: int
-    lines: list[str] = field(default_factory=list)  # without busy keepalives and the ok
-    ok: str = "ok"
-    busy: int = 0
-    resends: int = 0
-
-    @property
-    def errors(self) -> list[str]:
-        return [ln for ln in self.lines if ln.startswith("Error:")]
-
-    def value(self, prefix: str) -> str | None:
-        """The first reply line starting with prefix, minus the prefix."""
-        for ln in self.lines:
-            if ln.startswith(prefix):
-                return ln[len(prefix):]
-        return None
-
-
-def checksum(text: str) -> int:
-    cs = 0
-    for b in text.encode("ascii"):
-        cs ^= b
-    return cs
-
-
-def numbered(n: int, command: str) -> str:
-    body = f"N{n} {command}"
-    return f"{body}*{checksum(body)}"
-
-
-_COUNT = re.compile(r"Count\s+(.*)$")
-
-
-def parse_counts(m114_line: str) -> dict[str, int]:
-    """`X:.. Y:.. Count X:10 Y:-3 ...` -> {"X": 10, "Y": -3, ...}."""
-    m = _COUNT.search(m114_line)
-    if not m:
-        raise LinkError(f"M114 reply has no Count part: {m114_line!r}")
-    out = {}
-    for word in m.group(1).split():
-        axis, _, value = word.partition(":")
-        out[axis] = int(value)
-    return out
 
 
 class RigLink:
@@ -214,9 +142,8 @@ class RigLink:
                 continue
             if line.startswith("start"):
                 raise LinkError(f"the board reset while running {reply.command!r} (line {n})")
-            m = _RESEND.match(line)
-            if m:
-                r = int(m.group(1))
+            r = resend_request(line)
+            if r is not None:
                 resend_to = r if resend_to is None else min(resend_to, r)
                 continue
             if line.startswith("ok"):
@@ -238,7 +165,7 @@ class RigLink:
                 for k in range(r, n + 1):
                     self._write(self._history[k])
                 continue
-            if line.startswith("Error:") and any(e in line for e in _LINE_ERRORS):
+            if is_line_error(line):
                 continue  # answered by the Resend that follows
             reply.lines.append(line)
 
@@ -251,10 +178,10 @@ class RigLink:
             line = self._readline()
             if line is None:
                 continue
-            m = _RESEND.match(line)
-            if m:
-                r = min(r, int(m.group(1)))
-            elif line.startswith("ok") or (line.startswith("Error:") and any(e in line for e in _LINE_ERRORS)):
+            asked = resend_request(line)
+            if asked is not None:
+                r = min(r, asked)
+            elif line.startswith("ok") or is_line_error(line):
                 continue
             else:
                 self.unsolicited.append(line)

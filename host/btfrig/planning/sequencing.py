@@ -19,7 +19,7 @@ set; no N×N matrix is ever built):
    neighbour, in either orientation), first improvement.
 
 `order_poses` can price joints with a continuous range by their shortest turn
-(`continuous`); the planner does not (see `btfrig.planner.sequence`) and unwinds the
+(`continuous`); the planner does not (see `btfrig.planning.planner.sequence`) and unwinds the
 turntable along the chosen order afterwards (`unwind`).
 """
 
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from btfrig.motion_time import MoveModel
+from btfrig.planning.motion_time import MoveModel
 
 # Candidate neighbours per pose. Measured on `full` and azari22²: 5 to 12 give the
 # same tours within 0.1 %; more only costs time.

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from btfrig import kinematics
+from btfrig.planning import kinematics
 from btfrig.rig import JOINT_NAMES, Rig
 
 
