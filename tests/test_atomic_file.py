@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from btfrig.atomic_file import write_atomic
+from btfrig.atomic_file import open_atomic, write_atomic
 from btfrig.iqm.maps import save_map
 
 
@@ -51,3 +51,26 @@ def test_save_map_replaces_a_map_whole(tmp_path: Path) -> None:
     save_map(target, np.linspace(0, 1, 64 * 64).reshape(64, 64), vmin=0.0, vmax=1.0, label="P")
     assert target.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["p.png"]
+
+
+def test_open_atomic_replaces_only_when_the_block_ends_cleanly(tmp_path: Path) -> None:
+    target = tmp_path / "frame.dng"
+    target.write_bytes(b"earlier frame")
+    with pytest.raises(RuntimeError):
+        with open_atomic(target) as f:
+            f.write(b"half a fr")
+            # A watcher for *.dng never sees the temporary name.
+            (tmp,) = [p for p in tmp_path.iterdir() if p.name != "frame.dng"]
+            assert tmp.name.startswith(".frame.dng.") and tmp.suffix == ".part"
+            raise RuntimeError("camera unplugged")
+    assert target.read_bytes() == b"earlier frame"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["frame.dng"]
+    with open_atomic(target) as f:
+        f.write(b"whole frame")
+    assert target.read_bytes() == b"whole frame"
+
+
+def test_parents_creates_the_folder_on_request(tmp_path: Path) -> None:
+    write_atomic(tmp_path / "a" / "b" / "plan.yaml", b"{}\n", parents=True)
+    assert (tmp_path / "a" / "b" / "plan.yaml").read_bytes() == b"{}\n"
+

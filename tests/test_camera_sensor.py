@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 import rawpy
 
+from btfrig.atomic_file import write_atomic
 from btfrig.rig import load_rig
 from btfrig_sim.camera import SyntheticCamera, read_capture_info, warming_sensor
-from btfrig_sim.camera.dng import SIM_EPOCH, encode_dng, write_atomically
+from btfrig_sim.camera.dng import SIM_EPOCH, encode_dng
 from btfrig_sim.camera.colour import CameraColour
 from btfrig_sim.camera.sensor import mosaic
 
@@ -42,7 +43,7 @@ def test_dng_round_trips_bit_exactly_through_rawpy(tmp_path):
         model="synthetic Nikon D750", colour=CameraColour(), focal_length_mm=105, description={"k": 1},
     )
     path = tmp_path / "x.dng"
-    write_atomically(path, data)
+    write_atomic(path, data)
     with rawpy.imread(str(path)) as r:
         assert np.array_equal(r.raw_image_visible, frame)
         assert r.raw_pattern.tolist() == [[0, 1], [3, 2]] and r.color_desc == b"RGBG"
@@ -186,12 +187,3 @@ def test_a_warming_body_darkens_later_dark_frames(rig, tmp_path):
     for t, m in zip(temps, means):
         assert m == pytest.approx(p.gain_dn_per_e * p.dark_current(t) * 30.0, rel=0.04)
     assert means[0] < means[1] < means[2]
-
-
-def test_a_failed_dng_write_keeps_the_old_file_and_leaves_no_part_file(tmp_path):
-    target = tmp_path / "DSC_0001.dng"
-    target.write_bytes(b"earlier frame")
-    with pytest.raises(TypeError):
-        write_atomically(target, 12345)  # not bytes: fails after the temporary file was opened
-    assert target.read_bytes() == b"earlier frame"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["DSC_0001.dng"]

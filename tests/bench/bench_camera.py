@@ -23,6 +23,7 @@ import time
 
 import rawpy
 
+from btfrig.atomic_file import write_atomic
 from btfrig.rig import load_rig
 from btfrig_sim.camera import SyntheticCamera
 from btfrig_sim.camera import dng
@@ -68,7 +69,7 @@ def test_camera_benchmark(tmp_path):
                 raw, black_level=600, white_level=15520, exposure_s=cam.exposure_s, sim_time_s=k,
                 model="bench", colour=cam.colour, focal_length_mm=105, description={"k": k},
             )
-            dng.write_atomically(tmp_path / f"bench_{k}.dng", data)
+            write_atomic(tmp_path / f"bench_{k}.dng", data)
 
         _, t_w = _timed(encode_and_write)
         path, t_c = _timed(lambda: cam.capture(joints, True, float(k)))

@@ -17,7 +17,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from btfrig import atomic_file
+from btfrig.atomic_file import write_atomic
 from btfrig.config_yaml import dump_json_yaml, read_bytes, validate_json_or_yaml
 from btfrig.errors import ConfigError
 from btfrig.rig import JOINT_NAMES, Rig
@@ -147,20 +147,13 @@ def _count(items) -> dict[str, int]:
     return out
 
 
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write bytes to `path` atomically (see btfrig.atomic_file), creating its folder first."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_file.write_atomic(path, data)
-
-
 def save_plan(plan: Plan, path: str | Path) -> None:
     """Write the plan atomically as YAML in JSON layout, one capture a line.
 
     Any YAML parser reads it (JSON is YAML); `load_plan` reads it through the json
     module, which for the full Bonn set is a hundred times faster than PyYAML.
     """
-    write_atomic(Path(path), dump_json_yaml(plan.model_dump(mode="json")).encode())
+    write_atomic(path, dump_json_yaml(plan.model_dump(mode="json")).encode(), parents=True)
 
 
 def load_plan(path: str | Path) -> Plan:

@@ -11,8 +11,9 @@ import matplotlib
 matplotlib.use("Agg")  # files only; no display on the rig's host or in CI
 import matplotlib.pyplot as plt  # noqa: E402
 
+from btfrig.atomic_file import write_atomic  # noqa: E402
 from btfrig.errors import BtfrigError  # noqa: E402
-from btfrig.planning.plan_file import Plan, write_atomic  # noqa: E402
+from btfrig.planning.plan_file import Plan  # noqa: E402
 
 # Formats matplotlib's Agg canvas writes without extra libraries, by file suffix.
 PLOT_FORMATS = ("png", "svg", "pdf")
@@ -67,4 +68,4 @@ def plot_plan(plan: Plan, path: str | Path) -> None:
     buf = io.BytesIO()
     fig.savefig(buf, format=fmt, dpi=110)
     plt.close(fig)
-    write_atomic(Path(path), buf.getvalue())
+    write_atomic(path, buf.getvalue(), parents=True)

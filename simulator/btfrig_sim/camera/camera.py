@@ -25,6 +25,7 @@ from typing import Callable, Literal
 import cv2
 import numpy as np
 
+from btfrig.atomic_file import write_atomic
 from btfrig.errors import BtfrigError
 from btfrig.planning.kinematics import camera_direction_world, forward, light_direction_world, sample_rotation
 
@@ -445,7 +446,7 @@ class SyntheticCamera:
             )
             path = self.out_dir / f"DSC_{frame:04d}.dng"
             try:
-                dng.write_atomically(path, data)
+                write_atomic(path, data)
             except OSError as exc:
                 raise CameraError(f"cannot write {path}: {exc.strerror or exc}") from None
             self._next_frame = frame + 1

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import datetime as dt
 import json
-import os
 import struct
 from fractions import Fraction
 from pathlib import Path
@@ -94,30 +93,6 @@ def encode_dng(
     writer = RAW2DNG()
     writer.options(t, path="", compress=False)
     return bytes(writer.convert(np.ascontiguousarray(raw)))
-
-
-def write_atomically(path: Path, data: bytes) -> None:
-    """Temporary name in the same folder, fsync, rename, fsync the folder."""
-    tmp = path.with_name(f".{path.name}.part")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-    try:
-        try:
-            view = memoryview(data)
-            while view:
-                n = os.write(fd, view)
-                view = view[n:]
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, path)
-    except BaseException:  # a full disk must not leave a .part file behind
-        tmp.unlink(missing_ok=True)
-        raise
-    dfd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dfd)
-    finally:
-        os.close(dfd)
 
 
 # --- reading tags back (TIFF IFD0; enough for our own files and for tests) -----------------

@@ -16,11 +16,11 @@ import cv2
 import numpy as np
 import rawpy
 
+from btfrig.atomic_file import write_atomic
 from btfrig.rig import load_rig
 
 from .camera import SyntheticCamera, TargetPose
 from .colour import srgb_encode
-from .dng import write_atomically
 
 PREVIEW_WIDTH = 560
 
@@ -37,7 +37,7 @@ def _save(path: Path, bgr: np.ndarray) -> None:
     ok, buf = cv2.imencode(".png", bgr)
     if not ok:
         raise RuntimeError(f"could not encode {path}")
-    write_atomically(path, buf.tobytes())
+    write_atomic(path, buf.tobytes())
 
 
 def _label(img: np.ndarray, text: str) -> np.ndarray:
