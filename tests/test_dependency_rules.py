@@ -18,7 +18,7 @@ from pathlib import Path
 HOST_PACKAGE = Path(__file__).resolve().parents[1] / "host" / "btfrig"
 
 # The top of the package: shared by everyone, importing no sub-package.
-CORE = ("btfrig.rig", "btfrig.config_yaml", "btfrig.errors", "btfrig.atomic_file")
+CORE = ("btfrig.rig", "btfrig.config_yaml", "btfrig.errors", "btfrig.atomic_file", "btfrig.firmware_facts")
 
 
 @dataclass(frozen=True)
