@@ -17,7 +17,7 @@ import pytest
 import rawpy
 
 from btfrig.rig import load_rig
-from btfrig.riglink import RigLink
+from btfrig.link.riglink import RigLink
 from btfrig_sim.camera import SyntheticCamera, read_capture_info
 
 WRITE_S = 3.0  # long enough that the buffer is still full 1.7 simulated s after frame 1

@@ -1,35 +1,21 @@
-"""The session's time model (btfrig.capture_time, btfrig.motion_time) against the
-firmware's facts and the twin's clock: the exposure hold, the camera's buffer, and the
+"""The session's time model (btfrig.planning.capture_time and motion_time) against
+the twin's clock: the exposure hold, the camera's buffer, and the
 plan's estimate of a whole filipA x filipA session within 1 % of the simulated one."""
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import pytest
 import yaml
 
-from btfrig import capture_time, motion_time
-from btfrig.capture_time import ShutterTiming, capture_timeline
-from btfrig.plan_gcode import session_gcode, shutter_lines
-from btfrig.planner import build_plan
+from btfrig.link.plan_gcode import session_gcode, shutter_lines
+from btfrig.link.riglink import RigLink
+from btfrig.planning.capture_time import ShutterTiming, capture_timeline
+from btfrig.planning.planner import build_plan
 from btfrig.rig import load_rig
-from btfrig.riglink import RigLink
 from btfrig_sim.twin.rig import TwinRig
 from tests.simrun import run_lines
-
-
-def test_the_hosts_firmware_figures_are_the_firmwares(repo: Path) -> None:
-    config = (repo / "firmware/src/core/config.h").read_text()
-    settings = (repo / "firmware/src/core/settings.cpp").read_text()
-    assert float(re.search(r"kMinStepRate = ([\d.]+)f", config)[1]) == motion_time.MIN_STEP_RATE
-    assert float(re.search(r"kStepTickHz = (\d+);", config)[1]) == motion_time.STEP_TICK_HZ
-    assert int(re.search(r"kDefaultFeedUdegMin = (\d+)LL", config)[1]) / 60 == motion_time.DEFAULT_FEED_DEG_S
-    table = re.search(r"kMlL3\[\] = \{([\d, ]+)\}", settings)[1]
-    assert tuple(int(x) for x in table.split(",")) == capture_time.ML_L3_US
-    assert int(re.search(r"shutter\.frames = (\d+);", settings)[1]) == capture_time.IR_FRAMES
-    assert int(re.search(r"shutter\.gap_ms = (\d+);", settings)[1]) == capture_time.IR_GAP_MS
 
 
 def test_the_next_move_waits_for_the_exposure_and_its_margin(rig_path: Path) -> None:

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import rawpy
 
-from btfrig.riglink import RigLink
+from btfrig.link.riglink import RigLink
 from btfrig_sim.camera import read_capture_info
 from btfrig_sim.scene import SceneError, parse_scene
 

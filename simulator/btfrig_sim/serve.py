@@ -145,11 +145,9 @@ class CameraWorker:
         self._jobs.put(None)
         self._thread.join()
         # Frames the card never finished when the simulation stopped are lost, as on a
-        # camera switched off mid-write: no .part file stays behind.
-        from btfrig_sim.camera.dng import part_path
-
+        # camera switched off mid-write: no temporary file stays behind.
         for path, _ in self._rendered.values():
-            part_path(path).unlink(missing_ok=True)
+            self.camera.discard(path)
 
 
 class SimServer:

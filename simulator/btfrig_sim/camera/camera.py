@@ -2,7 +2,7 @@
 
 Each `capture` renders what the camera sees at a rig pose, runs it through the sensor
 model and writes the next DSC_NNNN.dng into the output folder atomically, like a camera
-tethered to a computer. Geometry comes from the rig file through `btfrig.kinematics`.
+tethered to a computer. Geometry comes from the rig file through `btfrig.planning.kinematics`.
 
 Radiometry: a pixel collects `white_e_per_s · π · L/E⊥` photo-electrons per second per
 colour channel (in camera RGB), times the lens's natural cos⁴ fall-off, where L/E⊥ is
@@ -25,8 +25,9 @@ from typing import Callable, Literal, Sequence
 import cv2
 import numpy as np
 
+from btfrig.atomic_file import commit_pending, write_atomic, write_pending
 from btfrig.errors import BtfrigError
-from btfrig.kinematics import camera_direction_world, forward, light_direction_world, sample_rotation
+from btfrig.planning.kinematics import camera_direction_world, forward, light_direction_world, sample_rotation
 
 from . import dng
 from .colour import CameraColour
@@ -214,6 +215,7 @@ class SyntheticCamera:
         corners_px = np.array([[0, 0], [self.intrinsics.width - 1, 0], [0, self.intrinsics.height - 1], [self.intrinsics.width - 1, self.intrinsics.height - 1]], float)
         self._max_field_radius = float(np.max(np.hypot(*self.intrinsics.undistort(self.intrinsics.pixel_to_normalised(corners_px)).T)))
         self._lock = threading.Lock()
+        self._parts: dict[Path, Path] = {}  # frames written with publish=False -> their temporary file
         self._next_frame = self._first_free_frame()
 
     # --- public API --------------------------------------------------------------------
@@ -318,10 +320,21 @@ class SyntheticCamera:
 
     def publish(self, path: Path) -> None:
         """Makes a frame written with `publish=False` appear under its own name."""
+        with self._lock:
+            tmp = self._parts.pop(Path(path), None)
+        if tmp is None:
+            raise CameraError(f"publish {path}: no frame of this camera waits under that name")
         try:
-            dng.publish(Path(path))
+            commit_pending(tmp, path)
         except OSError as exc:
             raise CameraError(f"cannot publish {path}: {exc.strerror or exc}") from None
+
+    def discard(self, path: Path) -> None:
+        """Drops a frame written with `publish=False` that will never appear."""
+        with self._lock:
+            tmp = self._parts.pop(Path(path), None)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
 
     def _target_meta(self, kind: str, scene: _Scene, light_on: bool) -> dict:
         return {
@@ -339,7 +352,7 @@ class SyntheticCamera:
     # --- ground truth -----------------------------------------------------------------
 
     def sample_directions(self, joint_deg: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
-        """(ωi, ωo) in the sample frame at the sample's centre, as btfrig.kinematics says."""
+        """(ωi, ωo) in the sample frame at the sample's centre, as btfrig.planning.kinematics says."""
         return forward(self.rig, self._check_joints(joint_deg))
 
     def project_sample_points(self, joint_deg: dict[str, float], points_mm: np.ndarray) -> np.ndarray:
@@ -522,9 +535,9 @@ class SyntheticCamera:
             path = self.out_dir / f"DSC_{frame:04d}.dng"
             try:
                 if publish:
-                    dng.write_atomically(path, data)
+                    write_atomic(path, data)
                 else:
-                    dng.write_part(path, data)
+                    self._parts[path] = write_pending(path, data)
             except OSError as exc:
                 raise CameraError(f"cannot write {path}: {exc.strerror or exc}") from None
             self._next_frame = frame + 1

@@ -23,13 +23,13 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from btfrig import firmware_facts as facts
 from btfrig.rig import Rig
 
-# The firmware's default shutter table (firmware/src/core/settings.cpp; its `M241`
-# prints it; tests/test_capture_time.py checks the twin and the ELF report these).
-ML_L3_US = (2000, 27830, 390, 1580, 410, 3580, 400)
-IR_FRAMES = 2
-IR_GAP_MS = 63
+# The firmware's default shutter table (firmware/facts.yaml; `M241` prints it).
+ML_L3_US = facts.ML_L3_US
+IR_FRAMES = facts.IR_FRAMES
+IR_GAP_MS = facts.IR_GAP_MS
 
 
 @dataclass(frozen=True)

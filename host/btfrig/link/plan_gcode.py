@@ -15,9 +15,9 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 
-from btfrig.capture_time import ShutterTiming, capture_timeline
+from btfrig.planning.capture_time import ShutterTiming, capture_timeline
 from btfrig.errors import BtfrigError
-from btfrig.plan import Plan
+from btfrig.planning.plan_file import Plan
 from btfrig.rig import Rig
 
 MICRO = 1_000_000

@@ -10,7 +10,7 @@ estimate is what the board's clock will say:
   the step interrupt's 40 kHz tick (on the major axis, the one with most steps).
 - s(t) is a trapezoid (or a triangle) that starts and ends at 100 steps/s of the major
   axis rather than at rest: the firmware starts and ends every block at
-  `kMinStepRate` (firmware/src/core/config.h). Ignoring that made plans ~2 % slow.
+  `MIN_STEP_RATE` (firmware/facts.yaml). Ignoring that made plans ~2 % slow.
 - Axes with backlash approach every target from the same side, from below (the last
   motion is positive): a move that ends going negative overshoots by `backlash_deg`
   (in whole steps, rounded down, as the G-code does) and comes back up. That costs a longer first leg plus a second, short leg (the
@@ -28,20 +28,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from fractions import Fraction
 from dataclasses import dataclass
+from fractions import Fraction
 from functools import cached_property
 
 import numpy as np
 
+from btfrig import firmware_facts as facts
 from btfrig.rig import JOINT_NAMES, Rig
 
 
-# The firmware's fixed rates (firmware/src/core/config.h; tests/test_motion_time.py
-# checks them against it).
-MIN_STEP_RATE = 100.0        # steps/s where every block starts and ends (kMinStepRate)
-STEP_TICK_HZ = 40000.0       # the step interrupt's highest rate (kStepTickHz)
-DEFAULT_FEED_DEG_S = 100.0   # G1 without F (kDefaultFeedUdegMin)
+# The firmware's fixed rates (firmware/facts.yaml).
+MIN_STEP_RATE = float(facts.MIN_STEP_RATE)             # steps/s where every block starts and ends
+STEP_TICK_HZ = float(facts.STEP_TICK_HZ)               # the step interrupt's highest rate
+DEFAULT_FEED_DEG_S = facts.DEFAULT_FEED_DEG_MIN / 60   # G1 without F
 
 
 def trapezoid_time(distance: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, v_start: np.ndarray | float = 0.0) -> np.ndarray:
