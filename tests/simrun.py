@@ -10,16 +10,22 @@ from btfrig.link.riglink import RigLink
 
 
 def quick_rig(rig_path: Path, out_dir: Path, *, speed_factor: float = 4.0, accel_factor: float = 16.0,
-              settle_s: float = 0.05) -> Path:
-    """The default rig with faster joints and a short settle, so firmware-in-the-loop runs
-    cover a whole plan in little simulated time. Everything else (gears, limits,
-    switches) stays as it is, so the step targets are those of the real rig."""
+              settle_s: float = 0.05, exposure_s: float | None = None, write_s: float | None = None) -> Path:
+    """The default rig with faster joints and a short settle (and, if given, exposure and
+    card write time),
+    so firmware-in-the-loop runs cover a whole plan in little simulated time. Everything
+    else (gears, limits, switches) stays as it is, so the step targets are those of the
+    real rig."""
     data = yaml.safe_load(rig_path.read_text())
     data["name"] = data["name"] + "-quick"
     for joint in data["joints"].values():
         joint["max_speed_deg_s"] = joint["max_speed_deg_s"] * speed_factor
         joint["max_accel_deg_s2"] = joint["max_accel_deg_s2"] * accel_factor
     data["timing"]["settle_s"] = settle_s
+    if exposure_s is not None:
+        data["camera"]["exposure_s"] = exposure_s
+    if write_s is not None:
+        data["camera"]["write_s"] = write_s
     out = out_dir / "quick-rig.yaml"
     out.write_text(yaml.safe_dump(data, sort_keys=False))
     return out
