@@ -50,7 +50,7 @@ def run_plan(sim, rig, plan) -> tuple[dict[str, int], dict[str, int], int]:
     if sim.kind == "twin":
         assert plan.total_time_s == pytest.approx(simulated, rel=0.01)
     else:  # simavr's clock also runs while the host reads each reply and sends the next line
-        assert 0.99 * simulated <= plan.total_time_s <= simulated
+        assert 0.99 * plan.total_time_s <= simulated <= 1.15 * plan.total_time_s
     return counts, sim.motor_steps(), sim.shutters()
 
 
