@@ -531,18 +531,59 @@ class RunEngine:
 
     # ------------------------------------------------------------------ frames
     def _start_ingest(self) -> None:
-        # Files left in the dataset's own incoming folder by an earlier run (a crash
-        # before they were matched) belong to no known shot: kept aside, never matched.
         source = self.frames
         if Path(source.folder).resolve() == self.dataset.incoming.resolve():
+            # Left in the dataset's own folder by an earlier run (a crash before they
+            # were matched): they belong to no shot we can prove, so they are kept aside.
             for path in sorted(p for p in self.dataset.incoming.iterdir() if p.is_file() and not p.name.startswith(".")):
-                dest = self.dataset.reject(path, "leftover")
-                self._emit("frame_rejected", file=str(dest.relative_to(self.dataset.root)), reason="leftover",
-                           camera_file=path.name)
-        source.start()
+                self._set_aside(path, "leftover")
+        starts = [r["time"] for r in self._records if r.get("type") == "start"]
+        source.start(newer_than=starts[0] if len(starts) > 1 else None)
         self._ingest_stop.clear()
         self._ingest = threading.Thread(target=self._ingest_loop, name="btfrig-frames", daemon=True)
         self._ingest.start()
+        self._await_leftovers()
+
+    def _await_leftovers(self) -> None:
+        """A run that ended without seeing every frame of the shots it fired (killed,
+        crashed) leaves the camera still writing them. Each is set aside as it arrives,
+        with one more allowed for a shutter fired just before the journal could say so,
+        so no late frame is ever taken for a new shot's."""
+        earlier = self._records[:-1]  # the journal before this run's start
+        if not earlier:
+            return
+        previous_run = max(i for i, r in enumerate(earlier) if r.get("type") == "start")
+        in_flight = 0  # shots of the run before whose frames it never saw (older ones it dealt with)
+        for r in earlier[previous_run:]:
+            if r.get("type") == "shutter":
+                in_flight += 1
+            elif r.get("type") in ("frame_stored", "frame_missing", "frame_corrupt"):
+                in_flight = max(0, in_flight - 1)
+        if in_flight == 0 and earlier[-1].get("type") == "stop":
+            return  # the last run ended cleanly with every frame accounted for
+        arrived = 0
+        deadline = time.monotonic() + self.options.frame_timeout_s
+        quiet_until = time.monotonic() + self.options.quiet_s
+        while True:
+            now = time.monotonic()
+            if arrived >= in_flight and now >= quiet_until:
+                break
+            if now >= deadline:
+                break  # the camera lost some: nothing more will come
+            try:
+                item = self._arrivals.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            if isinstance(item, FrameCheck):
+                self._reject(item, "leftover", None)
+                arrived += 1
+                deadline = time.monotonic() + self.options.frame_timeout_s
+                quiet_until = time.monotonic() + self.options.quiet_s
+
+    def _set_aside(self, path: Path, reason: str) -> None:
+        dest = self.dataset.reject(path, reason)
+        self._emit("frame_rejected", file=str(dest.relative_to(self.dataset.root)), reason=reason,
+                   camera_file=path.name)
 
     def _ingest_loop(self) -> None:
         while not self._ingest_stop.is_set():

@@ -36,8 +36,8 @@ class FrameSource(Protocol):
 
     folder: Path
 
-    def start(self) -> None:
-        """Begin: from now on, new files are frames of this session."""
+    def start(self, *, newer_than: float | None = None) -> None:
+        """Begin: from now on, new files (and those modified since `newer_than`) are reported."""
 
     def poll(self) -> list[Path]:
         """Files completed since the last poll, oldest first. Never blocks for long."""
@@ -55,9 +55,12 @@ class WatchedFolder:
         self._seen: set[str] = set()
         self._growing: dict[str, tuple[int, int]] = {}
 
-    def start(self, *, ignore_existing: bool = True) -> None:
+    def start(self, *, newer_than: float | None = None) -> None:
+        """Files already there are not reported, except those modified at or after
+        `newer_than` (Unix time): a resumed session's frames that came after it stopped."""
         self.folder.mkdir(parents=True, exist_ok=True)
-        self._seen = {e.name for e in self._scan()} if ignore_existing else set()
+        self._seen = {e.name for e in self._scan()
+                      if newer_than is None or e.stat().st_mtime < newer_than}
         self._growing = {}
 
     def existing(self) -> list[Path]:
@@ -118,7 +121,7 @@ class GPhoto2Source:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
-    def start(self) -> None:
+    def start(self, *, newer_than: float | None = None) -> None:
         import gphoto2 as gp
 
         self.folder.mkdir(parents=True, exist_ok=True)
