@@ -56,7 +56,7 @@ def contact_sheet(raws: list[Path], out: Path, *, columns: int = 11, thumb: int 
     ok, png = cv2.imencode(".png", cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
     if not ok:
         raise SystemExit(f"demo: OpenCV could not encode the contact sheet {out}")
-    write_atomic(out, png.tobytes())  # every file the software writes is atomic (ARCHITECTURE.md)
+    write_atomic(out, png.tobytes())  # every file the software writes is atomic (docs/architecture.md)
 
 
 def main(argv: list[str] | None = None) -> int:

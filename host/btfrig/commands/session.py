@@ -96,7 +96,7 @@ def _options(args: argparse.Namespace, base: dict | None = None):
 
 
 def run_new(args: argparse.Namespace) -> int:
-    from btfrig.plan import load_plan
+    from btfrig.planning.plan_file import load_plan
     from btfrig.session import Dataset, device_spec
 
     try:

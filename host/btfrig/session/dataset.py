@@ -27,7 +27,7 @@ from pathlib import Path
 
 from btfrig.atomic_file import write_atomic
 from btfrig.errors import BtfrigError
-from btfrig.plan import Plan, load_plan
+from btfrig.planning.plan_file import Plan, load_plan
 from btfrig.rig import Rig, load_rig
 
 from .journal import Journal, read_journal

@@ -39,8 +39,9 @@ from pathlib import Path
 from typing import Callable
 
 import btfrig
-from btfrig.plan_gcode import approach_moves, degrees_for_steps, rig_setup_gcode, shutter_lines, check_rig_settings
-from btfrig.riglink import LinkError, Reply, RigLink
+from btfrig.link.plan_gcode import approach_moves, degrees_for_steps, rig_setup_gcode, shutter_lines, check_rig_settings
+from btfrig.link.line_protocol import LinkError, Reply
+from btfrig.link.riglink import RigLink
 
 from .dataset import Dataset, SessionState, Shot, plan_shots
 from .events import EventBus, Subscriber, make_event
@@ -743,7 +744,7 @@ class RunEngine:
         reply = self._send("M114", allow_stopped=True)
         for ln in reply.lines:
             if "Count" in ln:
-                from btfrig.riglink import parse_counts
+                from btfrig.link.line_protocol import parse_counts
 
                 by_letter = parse_counts(ln)
                 return {jid: by_letter[letter] for jid, letter in self._letters.items()}

@@ -14,7 +14,7 @@ import hashlib
 import btfrig
 from btfrig.atomic_file import write_atomic
 from btfrig.config_yaml import dump_json_yaml
-from btfrig.plan import Plan
+from btfrig.planning.plan_file import Plan
 from btfrig.rig import Rig
 
 from .dataset import DATASET_FORMAT, Dataset, SessionState, plan_shots

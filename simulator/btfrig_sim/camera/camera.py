@@ -2,7 +2,7 @@
 
 Each `capture` renders what the camera sees at a rig pose, runs it through the sensor
 model and writes the next DSC_NNNN.dng into the output folder atomically, like a camera
-tethered to a computer. Geometry comes from the rig file through `btfrig.kinematics`.
+tethered to a computer. Geometry comes from the rig file through `btfrig.planning.kinematics`.
 
 Radiometry: a pixel collects `white_e_per_s · π · L/E⊥` photo-electrons per second per
 colour channel (in camera RGB), times the lens's natural cos⁴ fall-off, where L/E⊥ is
@@ -25,8 +25,9 @@ from typing import Callable, Literal
 import cv2
 import numpy as np
 
+from btfrig.atomic_file import write_atomic
 from btfrig.errors import BtfrigError
-from btfrig.kinematics import camera_direction_world, forward, light_direction_world, sample_rotation
+from btfrig.planning.kinematics import camera_direction_world, forward, light_direction_world, sample_rotation
 
 from . import dng
 from .colour import CameraColour
@@ -264,7 +265,7 @@ class SyntheticCamera:
     # --- ground truth -----------------------------------------------------------------
 
     def sample_directions(self, joint_deg: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
-        """(ωi, ωo) in the sample frame at the sample's centre, as btfrig.kinematics says."""
+        """(ωi, ωo) in the sample frame at the sample's centre, as btfrig.planning.kinematics says."""
         return forward(self.rig, self._check_joints(joint_deg))
 
     def project_sample_points(self, joint_deg: dict[str, float], points_mm: np.ndarray) -> np.ndarray:
@@ -445,7 +446,7 @@ class SyntheticCamera:
             )
             path = self.out_dir / f"DSC_{frame:04d}.dng"
             try:
-                dng.write_atomically(path, data)
+                write_atomic(path, data)
             except OSError as exc:
                 raise CameraError(f"cannot write {path}: {exc.strerror or exc}") from None
             self._next_frame = frame + 1
