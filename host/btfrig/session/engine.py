@@ -416,6 +416,9 @@ class RunEngine:
         self._light(shot.light)
         self._move_to(shot)
         attempt = self._state.attempts.get(shot.key, 0) + 1
+        # Said before the shutter can fire: a run killed after this record and before
+        # `shutter` may have left one frame more in the camera than the journal shows.
+        self._emit("shoot", capture=shot.capture, shot=shot.key, attempt=attempt)
         reply = self._send_lines(self._shutter_lines)
         count = reply.value("echo:Shutter:")
         if count is None:
@@ -555,19 +558,27 @@ class RunEngine:
             return
         previous_run = max(i for i, r in enumerate(earlier) if r.get("type") == "start")
         in_flight = 0  # shots of the run before whose frames it never saw (older ones it dealt with)
+        maybe_fired = False  # a `shoot` without its `shutter`: the camera may hold one more
         for r in earlier[previous_run:]:
-            if r.get("type") == "shutter":
+            kind = r.get("type")
+            if kind == "shoot":
+                maybe_fired = True
+            elif kind == "shutter":
                 in_flight += 1
-            elif r.get("type") in ("frame_stored", "frame_missing", "frame_corrupt"):
+                maybe_fired = False
+            elif kind in ("frame_stored", "frame_missing", "frame_corrupt"):
                 in_flight = max(0, in_flight - 1)
-        if in_flight == 0 and earlier[-1].get("type") == "stop":
-            return  # the last run ended cleanly with every frame accounted for
+            elif kind == "fault":
+                maybe_fired = False  # the command failed: no shutter
+        if in_flight == 0 and not maybe_fired:
+            return  # every frame of the last run is accounted for
         arrived = 0
         deadline = time.monotonic() + self.options.frame_timeout_s
-        quiet_until = time.monotonic() + self.options.quiet_s
+        # The frame of a shot that may have fired could still come as late as any frame.
+        quiet_until = time.monotonic() + self.options.frame_timeout_s
         while True:
             now = time.monotonic()
-            if arrived >= in_flight and now >= quiet_until:
+            if arrived >= in_flight and (not maybe_fired or now >= quiet_until):
                 break
             if now >= deadline:
                 break  # the camera lost some: nothing more will come
@@ -579,7 +590,8 @@ class RunEngine:
                 self._reject(item, "leftover", None)
                 arrived += 1
                 deadline = time.monotonic() + self.options.frame_timeout_s
-                quiet_until = time.monotonic() + self.options.quiet_s
+                if arrived > in_flight:
+                    maybe_fired = False  # that was the one more
 
     def _set_aside(self, path: Path, reason: str) -> None:
         dest = self.dataset.reject(path, reason)
