@@ -13,7 +13,7 @@ from pathlib import Path
 
 import yaml
 
-from btfrig.plan import Plan, load_plan
+from btfrig.planning.plan_file import Plan, load_plan
 from btfrig_sim.camera.dng import read_capture_info
 
 

@@ -29,6 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--rig", type=Path, default=None, metavar="FILE", help=f"rig file (default: {DEFAULT_RIG_PATH})")
     s.add_argument("--camera", type=Path, default=None, metavar="DIR",
                    help="write a synthetic RAW (DNG) into DIR at every shutter event")
+    s.add_argument("--camera-downscale", type=int, choices=(1, 2, 4, 8), default=4, metavar="N",
+                   help="photosites binned per pixel side: 4 (default) gives 1504 x 1004, 8 a quick 752 x 502")
     s.add_argument("--realtime", action="store_true", help="simavr: run at real time instead of as fast as possible")
     s.add_argument("--speed", type=float, default=1.0, help="twin: simulated seconds per wall second while idle")
     s.set_defaults(func=run)
@@ -42,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
         return 1
     try:
         return serve(firmware=args.firmware, rig_path=args.rig, camera_dir=args.camera,
+                     camera_downscale=args.camera_downscale,
                      realtime=args.realtime, speed=args.speed)
     except BtfrigError as exc:
         print(f"btfrig sim: error: {' '.join(str(exc).split())}", file=sys.stderr)

@@ -32,14 +32,15 @@ def joint_degrees(model: RigModel, steps: dict[str, int]) -> dict[str, float]:
 class CameraWorker:
     """Renders captures off the event thread: a frame takes longer than a shutter event."""
 
-    def __init__(self, rig: Rig, model: RigModel, out_dir: Path, out: TextIO, lock: threading.Lock) -> None:
+    def __init__(self, rig: Rig, model: RigModel, out_dir: Path, out: TextIO, lock: threading.Lock, *,
+                 downscale: int = 4) -> None:
         from btfrig_sim.camera import SyntheticCamera  # heavy: only when a camera is asked for
 
         try:
             out_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:  # say which folder, not a traceback
             raise BtfrigError(f"camera folder {out_dir}: cannot create it: {exc.strerror or exc}") from None
-        self.camera = SyntheticCamera(rig, out_dir, seed=0)
+        self.camera = SyntheticCamera(rig, out_dir, seed=0, downscale=downscale)
         self.model = model
         self.light_on = False
         self._jobs: queue.Queue[dict | None] = queue.Queue()
@@ -77,11 +78,12 @@ class CameraWorker:
 
 
 def serve(*, firmware: Path | None, rig_path: Path | None, camera_dir: Path | None, realtime: bool = False,
+          camera_downscale: int = 4,
           speed: float = 1.0, out: TextIO = sys.stdout, stop: threading.Event | None = None) -> int:
     rig = load_rig(rig_path)
     model = rig_model(rig)
     lock = threading.Lock()
-    camera = CameraWorker(rig, model, camera_dir, out, lock) if camera_dir else None
+    camera = CameraWorker(rig, model, camera_dir, out, lock, downscale=camera_downscale) if camera_dir else None
     stop = stop or threading.Event()
 
     # Events from the boot come before the serial line is known; they wait for it,

@@ -432,16 +432,15 @@ class RunEngine:
 
     def _move_to(self, shot: Shot) -> None:
         pose = self._state.pose
-        if pose == shot.steps:
-            return
-        previous = pose if pose is not None else shot.steps
-        lines = approach_moves(self.rig, previous, shot.steps, where=shot.key)
-        targets = [self._targets_of(line) for line in lines]
-        self._emit("move", capture=shot.capture, shot=shot.key, to=shot.steps, targets=targets,
-                   **{"from": pose})
-        for line in lines:
-            self._send(line)
-        self._send("M400")
+        if pose != shot.steps:  # already there (a dark after a dark): only the counts are checked
+            previous = pose if pose is not None else shot.steps
+            lines = approach_moves(self.rig, previous, shot.steps, where=shot.key)
+            targets = [self._targets_of(line) for line in lines]
+            self._emit("move", capture=shot.capture, shot=shot.key, to=shot.steps, targets=targets,
+                       **{"from": pose})
+            for line in lines:
+                self._send(line)
+            self._send("M400")
         counts = self._counts()
         if counts != shot.steps:
             wrong = [f"{j} {counts.get(j)} (plan {shot.steps[j]})" for j in shot.steps if counts.get(j) != shot.steps[j]]
