@@ -93,3 +93,61 @@ def saliency_agreement() -> list[SaliencyAgreement]:
         out.append(SaliencyAgreement(row["id"], pearson(maps.saliency, theirs), conspicuity,
                                      (int(first[0]), int(first[1])), theirs_first))
     return out
+
+
+# HDR-VDP-3 was called with 'sRGB-display' (100 cd/m^2 peak, 1 cd/m^2 black) at the ppd
+# of a 24-inch 1920x1080 display seen from 0.7 m (each jsonl row repeats it).
+PEER_DISPLAY_PEAK, PEER_DISPLAY_BLACK = 100.0, 1.0
+
+
+@dataclass(frozen=True)
+class VdpAgreement:
+    id: str
+    distortion: str
+    ours_p75: float
+    theirs_p75: float
+    ours_mean: float
+    theirs_mean: float
+    map_r: float  # Pearson r of the 64x64 block means (nan for the identical pair)
+    mass_inside: float | None  # local-distortion pairs: share of our P mass inside the changed square
+
+
+def vdp_agreement(**vdp_options) -> list[VdpAgreement]:
+    from btfrig.iqm import vdp
+    from btfrig.iqm.display import Display, ViewingConditions
+
+    pairs = {pair["id"]: pair for pair in json.loads((PEERS / "manifest.json").read_text())["pairs"]}
+    out = []
+    for row in read_jsonl("hdrvdp3.jsonl"):
+        viewing = ViewingConditions(display=Display(peak_luminance=PEER_DISPLAY_PEAK, black_level=PEER_DISPLAY_BLACK),
+                                    ppd=float(row["ppd"]))
+        result = vdp(read_image(row["ref"]), read_image(row["test"]), viewing=viewing, **vdp_options)
+        probability = result.probability_map
+        blocks = cv2.resize(probability, (64, 64), interpolation=cv2.INTER_AREA)
+        theirs = read_csv(row["map_csv"])
+        identical = row["distortion"] == "identical"
+        out.append(VdpAgreement(row["id"], row["distortion"], result.p75_share, float(row["frac_p75"]),
+                                float(probability.mean()), float(row["mean_p"]),
+                                float("nan") if identical else pearson(blocks, theirs),
+                                _mass_inside(probability, pairs.get(row["id"], {}).get("params", {}))))
+    return out
+
+
+def _mass_inside(probability: np.ndarray, params: dict) -> float | None:
+    """Share of the map's sum inside the pair's changed square, when it has one."""
+    if not {"y0", "x0", "h", "w"} <= set(params):
+        return None
+    y0, x0, h, w = (int(params[k]) for k in ("y0", "x0", "h", "w"))
+    total = float(probability.sum())
+    return float(probability[y0:y0 + h, x0:x0 + w].sum()) / total if total > 0 else 0.0
+
+
+def vdp_summary(rows: list[VdpAgreement]) -> dict:
+    ours = np.array([row.ours_p75 for row in rows])
+    theirs = np.array([row.theirs_p75 for row in rows])
+    return {
+        "mean_abs_p75": float(np.mean(np.abs(ours - theirs))),
+        "spearman_p75": spearman(ours, theirs),
+        "spearman_mean_p": spearman([row.ours_mean for row in rows], [row.theirs_mean for row in rows]),
+        "median_map_r": float(np.nanmedian([row.map_r for row in rows])),
+    }

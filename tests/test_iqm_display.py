@@ -77,3 +77,18 @@ def test_bad_images_are_refused():
         display.luminance(np.full((4, 4), np.nan), data_range=1.0)
     with pytest.raises(ValueError, match="outside the display's range"):
         display.values_for_luminance(np.array([500.0]))
+
+
+def test_viewing_conditions_bundle_display_ppd_range_and_coding():
+    from btfrig.iqm.display import ViewingConditions
+
+    viewing = ViewingConditions(display=Display(black_level=1.0), data_range=1.0)
+    assert viewing.pixels_per_degree == pytest.approx(Display().pixels_per_degree())
+    assert ViewingConditions(ppd=30.0).pixels_per_degree == 30.0
+    np.testing.assert_allclose(viewing.luminance(np.array([[0.0, 1.0]])), [[1.0, 100.0]], rtol=1e-6)
+    linear = ViewingConditions(data_range=1.0, linear=True)
+    assert float(linear.luminance(np.array([[0.5]]))[0, 0]) == pytest.approx(0.5 + 0.5 * 99.5)
+    for kwargs, message in (({"ppd": -1.0}, "ppd"), ({"data_range": 0}, "data_range"),
+                            ({"display": "sRGB"}, "Display"), ({"linear": "yes"}, "linear")):
+        with pytest.raises(ValueError, match=message):
+            ViewingConditions(**kwargs)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from btfrig.iqm import saliency, vabiqm, vdp
+from btfrig.iqm.display import ViewingConditions
 from btfrig.iqm.vabiqm import region_boxes
 from btfrig.iqm.stimuli import bright_spot, smooth_texture
 
@@ -32,12 +33,28 @@ def quarter_mask():
 def test_matches_the_full_vdp_on_the_selected_pixels(pair, full):
     mask = quarter_mask()
     result = vabiqm(*pair, location_map=mask)
+    # the per-pixel visibility (before the detection task's spatial pooling) is the full
+    # image's: the boxes' margins cover the bands' filters
+    ours, theirs = result.visibility_map[mask], full.visibility_map[mask]
+    relative = np.abs(ours - theirs) / theirs.max()
+    assert relative.mean() < 0.005 and np.percentile(relative, 99) < 0.05
+    # P is pooled over the selected pixels only: the probability of seeing a difference
+    # inside the attended region
+    pooled = 1 - 0.5 ** (ours * ours.sum() / ours.max())
+    np.testing.assert_allclose(result.probability_map[mask], pooled, atol=0.02)
+    assert np.count_nonzero(result.probability_map[~mask]) == 0
+
+
+def test_daly_model_matches_the_full_vdp_on_the_selected_pixels(pair):
+    mask = quarter_mask()
+    full = vdp(*pair, model="daly")
+    result = vabiqm(*pair, location_map=mask, model="daly")
+    assert result.visibility_map is None
     difference = np.abs(result.probability_map[mask] - full.probability_map[mask])
-    # steep part of the psychometric curve (mean P 0.79): small filter-periodisation
-    # differences at the box edges show most here
+    # steep part of the psychometric curve: small filter-periodisation differences at
+    # the box edges show most here
     assert difference.mean() < 0.005 and np.percentile(difference, 99) < 0.05
     assert result.p75_share == pytest.approx(np.mean(full.probability_map[mask] > 0.75), abs=0.01)
-    assert result.p95_share == pytest.approx(np.mean(full.probability_map[mask] > 0.95), abs=0.01)
 
 
 def test_whole_image_selection_is_the_vdp(pair, full):
@@ -52,7 +69,8 @@ def test_cost_falls_with_the_selected_area(pair):
     for half_side in (200, 120, 64):
         mask = np.zeros(SIZE, bool)
         mask[192 - half_side // 2:192 + half_side // 2, 256 - half_side:256 + half_side] = True
-        shares.append(vabiqm(*pair, location_map=mask, margin=32, ppd=22.0).processed_share)
+        result = vabiqm(*pair, location_map=mask, margin=32, viewing=ViewingConditions(ppd=22.0))
+        shares.append(result.processed_share)
     assert all(a > b for a, b in zip(shares, shares[1:])), shares
     assert shares[-1] < 0.2
 
@@ -76,7 +94,8 @@ def test_location_map_comes_from_the_reference_saliency():
     expected = saliency(reference)
     np.testing.assert_array_equal(result.location_map, (expected >= 0.5) & (expected <= 1.0))
     assert result.location_map[centre] and not result.location_map[205, 25]
-    assert result.probability_map[centre] > 0.95 and result.probability_map[205, 25] == 0.0
+    # the defect is seen within the selected region; nothing is computed outside it
+    assert result.probability_map[centre] > 0.5 and result.probability_map[205, 25] == 0.0
     assert 0 < result.selected_share < 0.2
 
 

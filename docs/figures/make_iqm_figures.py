@@ -10,6 +10,7 @@ interpolated back, as Cord-256 against Cord-64 in Azari 2018, chapters 4 and 6).
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import cv2
@@ -22,10 +23,13 @@ import numpy as np  # noqa: E402
 import skimage.data  # noqa: E402
 
 from btfrig.iqm import saliency, vabiqm, vdm, vdp  # noqa: E402
+from btfrig.atomic_file import write_atomic  # noqa: E402
 from btfrig.iqm.csf import threshold_contrast  # noqa: E402
+from btfrig.iqm.display import ViewingConditions  # noqa: E402
 from btfrig.iqm.stimuli import BACKGROUND_CD_M2, gabor_pair, red_among_green, tilted_among_vertical  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
+UNIT = ViewingConditions(data_range=1.0)
 
 
 def reduced_resolution(image: np.ndarray, factor: int) -> np.ndarray:
@@ -62,8 +66,10 @@ def panel(ax, image, title, *, cmap=None, vmin=None, vmax=None, colourbar_label=
 
 def save(fig, name: str) -> None:
     fig.tight_layout()
-    fig.savefig(HERE / name, dpi=90)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=90)
     plt.close(fig)
+    write_atomic(HERE / name, buffer.getvalue())
     print("wrote", HERE / name)
 
 
@@ -91,7 +97,7 @@ def figure_vdp_calibration() -> None:
         values = []
         for ratio in ratios:
             reference, test = gabor_pair(frequency, ratio * threshold, size=384)
-            values.append(float(vdp(reference, test, data_range=1.0).probability_map.max()))
+            values.append(float(vdp(reference, test, viewing=UNIT, model="daly").probability_map.max()))
         ax.plot(ratios, values, marker="o", label=f"{frequency:g} cycles/degree")
     ax.axhline(0.5, color="grey", lw=0.8, ls="--")
     ax.axvline(1.0, color="grey", lw=0.8, ls="--")

@@ -1,6 +1,7 @@
 """Benchmark: VDP, VABIQM and saliency on a 1920x1080 colour pair, with same-run baselines.
 
-- VDP: target under 1 s. Compared with (a) the thesis's MATLAB VDP, 7.256 s for the sofa
+- VDP (default model, HDR-VDP-2/3): target under 1 s. Also the Daly-style model in the
+  same run. Compared with (a) the thesis's MATLAB VDP, 7.256 s for the sofa
   pair (Azari 2018, tables 6.6 and 7.3; a 6-core Xeon, another machine, so only
   indicative; its VABIQM took 0.984 s on the same pair), (b) the
   bare frequency-domain CSF filtering of the same pair (two forward and two inverse
@@ -105,6 +106,7 @@ def test_bench_iqm_vdp():
     bgr = np.ascontiguousarray(reference[:, :, ::-1])
     best = best_times({
         "vdp": lambda: vdp(reference, test),
+        "daly": lambda: vdp(reference, test, model="daly"),
         "csf": lambda: csf_filtering(reference, test, ppd),
         "ssim": lambda: ssim(grey_ref, grey_test),
         "vabiqm": vabiqm_quarter,
@@ -113,11 +115,12 @@ def test_bench_iqm_vdp():
         "spectral": lambda: spectral.computeSaliency(bgr),
         "fine": lambda: fine.computeSaliency(bgr),
     }, repeats=5)
-    t_vdp, t_csf, t_ssim = best["vdp"], best["csf"], best["ssim"]
+    t_vdp, t_csf, t_ssim, t_daly = best["vdp"], best["csf"], best["ssim"], best["daly"]
     t_vab, t_vab_auto = best["vabiqm"], best["vabiqm_auto"]
     t_sal, t_spectral, t_fine = best["saliency"], best["spectral"], best["fine"]
 
-    mismatch = np.abs(vab.probability_map[quarter] - full.probability_map[quarter])
+    # VABIQM pools over the selected pixels; its per-pixel visibility S is the full image's
+    mismatch = np.abs(vab.visibility_map[quarter] - full.visibility_map[quarter]) / full.visibility_map[quarter].max()
     write_section(
         "iqm-vdp",
         f"""## VDP, VABIQM and saliency (`tests/bench/bench_iqm_vdp.py`)
@@ -132,16 +135,18 @@ rounds, each measure once per round in turn.
 | `vdp` (warm) | {t_vdp * 1e3:.0f} ms | bare FFT CSF filtering of the pair (same run) | {t_csf * 1e3:.0f} ms | {t_vdp / t_csf:.1f}× that floor | |
 | `vdp` (warm) | {t_vdp * 1e3:.0f} ms | `btfrig.iqm.ssim` on the grey pair (same run) | {t_ssim * 1e3:.0f} ms | {t_vdp / t_ssim:.1f}× SSIM's time | |
 | `vdp`, first call for this size (builds the filter bank) | {t_vdp_cold * 1e3:.0f} ms | | | | |
+| `vdp(model="daly")`, the Daly-style model | {t_daly * 1e3:.0f} ms | `vdp` (same run) | {t_vdp * 1e3:.0f} ms | {t_vdp / t_daly:.2f}× its time | |
 | `vabiqm`, centre quarter selected, saliency included | **{t_vab * 1e3:.0f} ms** | `vdp` (same run) | {t_vdp * 1e3:.0f} ms | **{t_vdp / t_vab:.2f}× faster** | faster than `vdp` |
 | `vabiqm`, centre quarter | {t_vab * 1e3:.0f} ms | thesis VABIQM, sofa pair (table 7.3) | {THESIS_VABIQM_SECONDS:.3f} s | {THESIS_VABIQM_SECONDS / t_vab:.1f}× faster | |
 | `vabiqm`, saliency-derived selection ({vab_auto.selected_share:.0%} selected, {vab_auto.processed_share:.0%} processed) | {t_vab_auto * 1e3:.0f} ms | `vdp` (same run) | {t_vdp * 1e3:.0f} ms | {t_vdp / t_vab_auto:.2f}× | |
-| `saliency` (Itti-Koch, 9 levels, 42 feature maps) | **{t_sal * 1e3:.0f} ms** | OpenCV spectral residual (64×64 thumbnail) | {t_spectral * 1e3:.1f} ms | {t_sal / t_spectral:.0f}× its time | < {SALIENCY_TARGET_S * 1e3:.0f} ms |
+| `saliency` (Itti-Koch as the SaliencyToolbox builds it, 42 feature maps) | **{t_sal * 1e3:.0f} ms** | OpenCV spectral residual (64×64 thumbnail) | {t_spectral * 1e3:.1f} ms | {t_sal / t_spectral:.0f}× its time | < {SALIENCY_TARGET_S * 1e3:.0f} ms |
 | `saliency` | {t_sal * 1e3:.0f} ms | OpenCV fine-grained (full resolution) | {t_fine * 1e3:.0f} ms | {t_fine / t_sal:.1f}× faster | |
 
 Results on this pair: VDP P > 0.75 on {full.p75_share:.1%} of the pixels, P > 0.95 on
 {full.p95_share:.1%}. VABIQM on the quarter: P > 0.75 on {vab.p75_share:.1%} of the selected
-pixels ({vab.processed_share:.0%} of the image processed); against the full VDP on those
-pixels the mean |ΔP| is {mismatch.mean():.4f} (99th percentile {np.percentile(mismatch, 99):.4f}).
+pixels ({vab.processed_share:.0%} of the image processed; pooled over the selection); against
+the full VDP on those pixels the per-pixel visibility S differs by {mismatch.mean():.4f} of its
+maximum on average (99th percentile {np.percentile(mismatch, 99):.4f}).
 
 Rerun: `.venv/bin/python -m pytest -q -s tests/bench/bench_iqm_vdp.py`.""",
     )

@@ -93,15 +93,24 @@ def _cw_ssim(a, b, args, viewing) -> Outcome:
     return Outcome({"cw_ssim": value}, _grey_mean(index_map), 0.0, 1.0, "CW-SSIM")
 
 
+def _conditions(args, viewing: dict):
+    """The ViewingConditions the visual models take, from the parsed flags."""
+    from btfrig.iqm.display import ViewingConditions
+
+    return ViewingConditions(display=viewing["display"], ppd=viewing.get("ppd"), data_range=args.data_range,
+                             linear=args.linear)
+
+
 def _vdp(a, b, args, viewing) -> Outcome:
     from btfrig.iqm import vdp
 
-    result = vdp(a, b, data_range=args.data_range, linear=args.linear, **viewing)
+    result = vdp(a, b, viewing=_conditions(args, viewing))
     probability = result.probability_map
     summary = {
         "p75_share": result.p75_share,
         "p95_share": result.p95_share,
         "max_probability": float(probability.max()),
+        "detection_probability": result.detection_probability,
     }
     return Outcome(summary, probability, 0.0, 1.0, "detection probability")
 
@@ -109,7 +118,7 @@ def _vdp(a, b, args, viewing) -> Outcome:
 def _vdm(a, b, args, viewing) -> Outcome:
     from btfrig.iqm import vdm
 
-    result = vdm(a, b, data_range=args.data_range, linear=args.linear, **viewing)
+    result = vdm(a, b, viewing=_conditions(args, viewing))
     jnd_map = result.jnd_map
     top = float(jnd_map.max())
     return Outcome({"jnd": result.jnd, "max_jnd": top}, jnd_map, 0.0, max(3.0, top), "JND", "inferno")
@@ -118,7 +127,7 @@ def _vdm(a, b, args, viewing) -> Outcome:
 def _vabiqm(a, b, args, viewing) -> Outcome:
     from btfrig.iqm import vabiqm
 
-    result = vabiqm(a, b, data_range=args.data_range, linear=args.linear, **viewing)
+    result = vabiqm(a, b, viewing=_conditions(args, viewing))
     summary = {
         "p75_share": result.p75_share,
         "p95_share": result.p95_share,

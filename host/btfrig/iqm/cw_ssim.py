@@ -157,6 +157,18 @@ def cw_ssim(
     is_complex=True)`` (agreeing with it to about 1e-5 relative), built once per image
     size. Sampat et al. pool only the coarsest level with a Gaussian weighting; here,
     as in Wang & Simoncelli's description, every band counts equally.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> reference = rng.integers(0, 256, (128, 128)).astype(np.uint8)
+    >>> round(cw_ssim(reference, reference), 6)
+    1.0
+    >>> shifted = np.roll(reference, 1, axis=1)  # CW-SSIM tolerates small shifts better than SSIM
+    >>> from btfrig.iqm import ssim
+    >>> bool(cw_ssim(reference, shifted) > ssim(reference, shifted))
+    True
     """
     a, b = as_pair(reference, test)
     peak = data_range_for(a, data_range)

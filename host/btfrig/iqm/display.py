@@ -15,7 +15,7 @@ Mantiuk et al. 2011, HDR-VDP-2, section 2).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -164,6 +164,69 @@ def linear_to_srgb(values: np.ndarray) -> np.ndarray:
     low = values * 12.92
     high = 1.055 * np.power(np.maximum(values, 0.0031308), 1.0 / 2.4) - 0.055
     return np.where(values <= 0.0031308, low, high)
+
+
+@dataclass(frozen=True)
+class ViewingConditions:
+    """How the images are seen: the display, its geometry and how values are coded.
+
+    One object for the visual models (`vdp`, `vdm`, `vabiqm`) instead of the same four
+    keywords on each.
+
+    Parameters
+    ----------
+    display : Display, default Display()
+        Screen luminance and geometry (24-inch 1920x1080 at 0.7 m, 100 cd/m^2 peak,
+        0.5 cd/m^2 black).
+    ppd : float, optional
+        Pixels per degree; overrides the display's geometry (the display still maps
+        values to luminance).
+    data_range : float, optional
+        Value of full white; implied by integer dtypes, required for floats.
+    linear : bool, default False
+        Values are linear light rather than sRGB-encoded.
+
+    Examples
+    --------
+    >>> viewing = ViewingConditions(display=Display(black_level=1.0), ppd=44.81, data_range=1.0)
+    >>> round(viewing.pixels_per_degree, 2)
+    44.81
+    >>> [round(float(v), 1) for v in viewing.luminance(np.array([[0.0, 1.0]]))[0]]
+    [1.0, 100.0]
+    >>> round(ViewingConditions().pixels_per_degree, 1)  # the display's own geometry
+    44.2
+    """
+
+    display: Display = field(default_factory=Display)
+    ppd: float | None = None
+    data_range: float | None = None
+    linear: bool = False
+
+    def __post_init__(self) -> None:
+        resolve_ppd(self.display, self.ppd)  # raises for a wrong display or ppd
+        if self.data_range is not None and not (isinstance(self.data_range, (int, float))
+                                                and math.isfinite(self.data_range) and self.data_range > 0):
+            raise ValueError(f"ViewingConditions.data_range must be a positive finite number, got {self.data_range!r}")
+        if not isinstance(self.linear, bool):
+            raise ValueError(f"ViewingConditions.linear must be True or False, got {self.linear!r}")
+
+    @property
+    def pixels_per_degree(self) -> float:
+        """The explicit `ppd`, or the display's at its viewing distance."""
+        return resolve_ppd(self.display, self.ppd)[1]
+
+    def luminance(self, image) -> np.ndarray:
+        """Luminance in cd/m^2 of `image` on this display (float32 (H, W))."""
+        return self.display.luminance(image, data_range=self.data_range, linear=self.linear)
+
+
+def viewing_or_default(viewing: ViewingConditions | None) -> ViewingConditions:
+    """`viewing`, or the default conditions; anything else is refused with a clear error."""
+    if viewing is None:
+        return ViewingConditions()
+    if not isinstance(viewing, ViewingConditions):
+        raise ValueError(f"viewing must be a btfrig.iqm.display.ViewingConditions, got {type(viewing).__name__}")
+    return viewing
 
 
 def resolve_ppd(display: Display | None, ppd: float | None) -> tuple[Display, float]:

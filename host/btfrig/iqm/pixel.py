@@ -30,6 +30,12 @@ def mse(reference, test) -> float:
     The classic fidelity measure; see Wang and Bovik, "Mean squared error: love it or
     leave it?", IEEE Signal Processing Magazine 26(1), 2009, for why it is a poor
     predictor of perceived quality (and hence the other metrics in this package).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> mse(np.zeros((4, 4)), np.full((4, 4), 2.0))
+    4.0
     """
     a, b = as_pair(reference, test)
     diff = a.astype(np.float64) - b.astype(np.float64)
@@ -62,6 +68,13 @@ def psnr(reference, test, *, data_range: float | None = None) -> float:
     Same definition as ``skimage.metrics.peak_signal_noise_ratio``; see e.g. Huynh-Thu
     and Ghanbari, "Scope of validity of PSNR in image/video quality assessment",
     Electronics Letters 44(13), 2008.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> reference = np.full((8, 8), 100, np.uint8)
+    >>> round(psnr(reference, reference + 5), 2)  # 10 log10(255**2 / 25)
+    34.15
     """
     a, b = as_pair(reference, test)
     peak = data_range_for(a, data_range)

@@ -217,6 +217,18 @@ def ssim(
     sigma=1.5, use_sample_covariance=False, data_range=...)`` to within 1e-12 (mean
     and map): the same window, the same "reflect" borders and the same crop of the
     mean. Unlike Wang's MATLAB ``ssim.m`` it does not first downsample large images.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> reference = rng.integers(0, 256, (64, 64)).astype(np.uint8)
+    >>> def noisy(sigma):
+    ...     return np.clip(reference + rng.normal(0, sigma, reference.shape), 0, 255).astype(np.uint8)
+    >>> ssim(reference, reference)
+    1.0
+    >>> bool(ssim(reference, noisy(5)) > ssim(reference, noisy(25)))
+    True
     """
     a, b = as_pair(reference, test)
     axis = channel_axis_for(a, channel_axis)
@@ -323,6 +335,14 @@ def ms_ssim(
     the whole SSIM (luminance included) and the finer scales only contrast-structure.
     A negative mean cs (anti-correlated images) is clamped to 0 before the fractional
     power, which would otherwise be undefined.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> reference = rng.integers(0, 256, (256, 256)).astype(np.uint8)
+    >>> round(ms_ssim(reference, reference), 6)
+    1.0
     """
     a, b = as_pair(reference, test)
     peak = data_range_for(a, data_range)

@@ -11,8 +11,12 @@ of N pixels).
 Here the location map is the reference's saliency map (scaled to [0, 1]) inside
 `saliency_range`. Its connected regions are boxed, each box is grown by a margin that
 covers the VDP's filters (and merged with another box when that costs no extra pixels),
-and the VDP runs on each box alone, with the global adaptation luminance of the whole reference so that the result
-matches the full-image VDP on the selected pixels.
+and the VDP runs on each box alone. With the Daly model each box uses the global adaptation
+luminance of the whole reference, so the result matches the full-image VDP on the
+selected pixels. With the HDR-VDP model (default) the boxes give the per-pixel
+visibility S, which matches the full image's on the selected pixels; its detection
+task's spatial pooling then runs over the selected pixels only, i.e. P is the
+probability of seeing a difference *within the attended regions*.
 """
 
 from __future__ import annotations
@@ -24,10 +28,11 @@ import numpy as np
 
 from btfrig.iqm import bands as bank
 from btfrig.iqm.csf import DEFAULT_FIELD_DEG
-from btfrig.iqm.display import Display
+from btfrig.iqm.display import ViewingConditions
+from btfrig.iqm.hdrvdp import pooled_probability
 from btfrig.iqm.saliency import MIN_SIDE as SALIENCY_MIN_SIDE
 from btfrig.iqm.saliency import saliency as saliency_map_of
-from btfrig.iqm.vdp import geometric_mean, prepare, probability_map, share_above
+from btfrig.iqm.vdp import geometric_mean, prepare, probability_map, share_above, visibility_map
 
 # In samples of the coarsest band (32 px at the thesis's 44 px/degree): the margin around
 # each selected region, and the smallest box side the VDP runs on. With 3 samples the mean
@@ -44,6 +49,9 @@ class VabiqmResult:
     ----------
     probability_map : float32 array (H, W)
         VDP detection probability on the selected pixels, 0 elsewhere.
+    visibility_map : float32 array (H, W) or None
+        HDR-VDP model: the per-pixel visibility S on the selected pixels (0 elsewhere),
+        before the spatial pooling over them; None for the Daly model.
     location_map : bool array (H, W)
         The selected pixels.
     saliency_map : float32 array (H, W) or None
@@ -64,16 +72,15 @@ class VabiqmResult:
     p95_share: float
     selected_share: float
     processed_share: float
+    visibility_map: np.ndarray | None = None
 
 
 def vabiqm(
     reference,
     test,
     *,
-    display: Display | None = None,
-    ppd: float | None = None,
-    data_range: float | None = None,
-    linear: bool = False,
+    viewing: ViewingConditions | None = None,
+    model: str = "hdrvdp",
     saliency_range: tuple[float, float] = (0.5, 1.0),
     location_map=None,
     margin: int | None = None,
@@ -91,8 +98,10 @@ def vabiqm(
     ----------
     reference, test : array (H, W) or (H, W, 3)
         Display values, same shape; at least 256 px on each side (the saliency pyramid).
-    display, ppd, data_range, linear
-        Viewing conditions and value range, as for `vdp`.
+    viewing : ViewingConditions, optional
+        Display, pixels per degree, value range and coding, as for `vdp`.
+    model : {"hdrvdp", "daly"}, default "hdrvdp"
+        The VDP model, as for `vdp`.
     saliency_range : (float, float), default (0.5, 1.0)
         The minimal and maximal selected grey levels of the saliency map (scaled to
         [0, 1]): pixels whose saliency lies in this closed range are selected.
@@ -115,11 +124,25 @@ def vabiqm(
     ----------
     Azari, B. (2018). PhD thesis, chapter 7 (VABIQM). Itti, Koch and Niebur (1998);
     Daly (1993); Mantiuk et al. (2011): see `saliency` and `vdp`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> reference = rng.integers(60, 190, (256, 256)).astype(np.uint8)
+    >>> test = np.clip(reference + rng.normal(0, 25, reference.shape), 0, 255).astype(np.uint8)
+    >>> selected = np.zeros((256, 256), bool)
+    >>> selected[64:192, 64:192] = True             # attend to the centre only
+    >>> result = vabiqm(reference, test, location_map=selected)
+    >>> result.selected_share, bool(result.probability_map[~selected].any())
+    (0.25, False)
+    >>> bool(result.p75_share > 0.5)
+    True
     """
-    ref_lum, test_lum, options = prepare(reference, test, display=display, ppd=ppd, data_range=data_range,
-                                         linear=linear, levels=levels, orientations=orientations, beta=beta,
-                                         masking_slope=masking_slope, sensitivity_scale=sensitivity_scale,
-                                         field_deg=field_deg)
+    ref_lum, test_lum, options = prepare(reference, test, viewing=viewing, levels=levels, orientations=orientations,
+                                         beta=beta, masking_slope=masking_slope, sensitivity_scale=sensitivity_scale,
+                                         field_deg=field_deg, model=model)
+    data_range = viewing.data_range if viewing is not None else None
     height, width = ref_lum.shape
     saliency = None
     if location_map is None:
@@ -143,14 +166,23 @@ def vabiqm(
         raise ValueError(f"margin must be a non-negative integer number of pixels, got {margin!r}")
 
     adaptation = geometric_mean(ref_lum)
-    probability = np.zeros((height, width), np.float32)
+    per_pixel = np.zeros((height, width), np.float32)  # S (HDR-VDP) or P (Daly)
     processed = 0
     for (top, left, bottom, right), own in region_boxes(selected, margin=int(margin), min_side=MIN_TILE_SAMPLES * step,
                                                           align=step):
-        tile = probability_map(ref_lum[top:bottom, left:right], test_lum[top:bottom, left:right],
-                               options, adaptation)
-        probability[top:bottom, left:right][own] = tile[own]
+        ref_tile, test_tile = ref_lum[top:bottom, left:right], test_lum[top:bottom, left:right]
+        if options.model == "hdrvdp":
+            tile = visibility_map(ref_tile, test_tile, options)
+        else:
+            tile = probability_map(ref_tile, test_tile, options, adaptation)
+        per_pixel[top:bottom, left:right][own] = tile[own]
         processed += (bottom - top) * (right - left)
+    visibility = None
+    if options.model == "hdrvdp":
+        visibility = per_pixel
+        probability = pooled_probability(visibility, selected) if selected.any() else per_pixel
+    else:
+        probability = per_pixel
 
     count = int(np.count_nonzero(selected))
     return VabiqmResult(
@@ -161,6 +193,7 @@ def vabiqm(
         p95_share=share_above(probability, 0.95, selected) if count else 0.0,
         selected_share=count / (height * width),
         processed_share=processed / (height * width),
+        visibility_map=visibility,
     )
 
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from btfrig.iqm._validate import as_pair, require_min_size
 from btfrig.iqm.csf import DEFAULT_FIELD_DEG, barten_sensitivity
-from btfrig.iqm.display import Display, resolve_ppd
+from btfrig.iqm.display import ViewingConditions, viewing_or_default
 
 ORIENTATIONS_DEG = (0.0, 45.0, 90.0, 135.0)
 LEVEL_PEAK_CYCLES_PER_PIXEL = 0.25  # peak of the Burt-Adelson Laplacian level 0 (approx.)
@@ -61,10 +61,7 @@ def vdm(
     reference,
     test,
     *,
-    display: Display | None = None,
-    ppd: float | None = None,
-    data_range: float | None = None,
-    linear: bool = False,
+    viewing: ViewingConditions | None = None,
     levels: int = 6,
     optics_fwhm_arcmin: float = 1.0,
     transducer_exponents: tuple[float, float] = (2.0, 0.5),
@@ -79,14 +76,10 @@ def vdm(
     reference, test : array (H, W) or (H, W, 3)
         Display values (sRGB unless `linear`), same shape; at least ``4 * 2**levels``
         pixels on each side (256 for 6 levels).
-    display : Display, optional
-        Viewing conditions; default ``Display()`` (24-inch 1920x1080 at 0.7 m).
-    ppd : float, optional
-        Pixels per degree; overrides the display's geometry.
-    data_range : float, optional
-        Value of full white; implied by integer dtypes, required for floats.
-    linear : bool, default False
-        Values are linear light rather than sRGB-encoded.
+    viewing : ViewingConditions, optional
+        Display, pixels per degree, value range and coding; default
+        ``ViewingConditions()`` (24-inch 1920x1080 at 0.7 m, integer images at their
+        full range).
     levels : int, default 6
         Laplacian pyramid levels analysed. Lubin uses 7; at 44 px/deg a 7th level would
         peak at 0.17 cycles/degree, where sensitivity is low, and 6 keeps 256-px images
@@ -115,6 +108,18 @@ def vdm(
     World Scientific, 245-283.
     Burt, P. J., Adelson, E. H. (1983). The Laplacian pyramid as a compact image code.
     *IEEE Trans. Communications* 31(4), 532-540.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(1)
+    >>> reference = rng.integers(40, 200, (256, 256)).astype(np.uint8)
+    >>> faint = np.clip(reference + rng.normal(0, 2, reference.shape), 0, 255).astype(np.uint8)
+    >>> strong = np.clip(reference + rng.normal(0, 20, reference.shape), 0, 255).astype(np.uint8)
+    >>> vdm(reference, reference).jnd
+    0.0
+    >>> bool(vdm(reference, faint).jnd < vdm(reference, strong).jnd)
+    True
     """
     ref, tst = as_pair(reference, test)
     if not isinstance(levels, int) or not 1 <= levels <= 10:
@@ -127,12 +132,11 @@ def vdm(
     p, q = transducer_exponents
     if not (p > q > 0):
         raise ValueError(f"transducer_exponents (p, q) need p > q > 0, got {transducer_exponents!r}")
-    display, ppd = resolve_ppd(display, ppd)
+    viewing = viewing_or_default(viewing)
+    ppd = viewing.pixels_per_degree
 
-    ref_channels = _channels(display.luminance(ref, data_range=data_range, linear=linear), ppd, levels,
-                             optics_fwhm_arcmin, field_deg, p, q)
-    test_channels = _channels(display.luminance(tst, data_range=data_range, linear=linear), ppd, levels,
-                              optics_fwhm_arcmin, field_deg, p, q)
+    ref_channels = _channels(viewing.luminance(ref), ppd, levels, optics_fwhm_arcmin, field_deg, p, q)
+    test_channels = _channels(viewing.luminance(tst), ppd, levels, optics_fwhm_arcmin, field_deg, p, q)
     shape = ref.shape[:2]
     total = np.zeros(shape, np.float32)
     exponent = np.float32(channel_exponent)

@@ -1,6 +1,16 @@
-"""Visible Difference Predictor (after Daly 1993 and Mantiuk et al. 2011, HDR-VDP-2).
+"""Visible Difference Predictor: HDR-VDP-2/3 by default, Daly's VDP as an option.
 
-Pipeline (each stage in its own module):
+``model="hdrvdp"`` (default) follows Mantiuk, Kim, Rempel and Heidrich (2011, HDR-VDP-2)
+and the HDR-VDP-3 release, task 'detection': optics (eye MTF), a log photoreceptor
+response, local adaptation, a steerable band split weighted by the CSF at each band's
+nominal frequency and the local luminance, self- and cross-orientation masking, and
+probability summation with the detection task's spatial total pooling
+(`hdrvdp.py`). Its one parameter set was chosen against HDR-VDP-3.0.7 on the reference
+pairs in tests/data/iqm-peers/; docs/iqm.md tabulates the agreement.
+
+``model="daly"`` is the earlier Daly-style VDP (after Daly 1993), kept because its
+calibration is exact and local: a Gabor patch at the model's own CSF threshold gives
+P = 0.5 at its peak, whatever the rest of the image holds. Its stages:
 
 1. display model (`display.py`): display values -> luminance in cd/m^2, pixels/degree;
 2. luminance adaptation: a global adapting luminance shapes the CSF, and a local one
@@ -12,10 +22,10 @@ Pipeline (each stage in its own module):
 5. masking (`masking.py`): Daly's threshold elevation with mutual masking;
 6. psychometric function and probability summation across bands (`masking.py`).
 
-Calibration: the CSF is multiplied by the filter bank's summation correction (see
+Its CSF is multiplied by the filter bank's summation correction (see
 `bands.summation_correction`), so a sinusoidal grating or Gabor patch of Michelson
-contrast ``1 / S(f, La)`` (the model's own CSF threshold, `csf.threshold_contrast`) at any
-frequency and orientation gives P = 0.5 at its peak, on a uniform background.
+contrast ``1 / S(f, La)`` (`csf.threshold_contrast`) at any frequency and orientation
+gives P = 0.5 at its peak, on a uniform background.
 """
 
 from __future__ import annotations
@@ -27,11 +37,13 @@ import cv2
 import numpy as np
 
 from btfrig.iqm import bands as bank
+from btfrig.iqm import hdrvdp
 from btfrig.iqm._validate import as_pair, require_min_size
 from btfrig.iqm.csf import DEFAULT_FIELD_DEG, barten_sensitivity
-from btfrig.iqm.display import Display, resolve_ppd
+from btfrig.iqm.display import ViewingConditions, viewing_or_default
 from btfrig.iqm.masking import detection_probability, threshold_elevation
 
+MODELS = ("hdrvdp", "daly")
 MIN_SIDE = 32  # pixels: with 2 scales the residue (every 4 px) keeps 8 samples
 LOWEST_BAND_CPD = 0.5  # no oriented band is centred below this frequency
 LOCAL_ADAPTATION_DEG = 0.5  # sigma of the local adaptation blur, in degrees
@@ -52,11 +64,19 @@ class VdpResult:
         Share of pixels with P > 0.75.
     p95_share : float
         Share of pixels with P > 0.95.
+    detection_probability : float
+        Probability that the difference is seen anywhere in the image (HDR-VDP's P_det;
+        for the Daly model the map's maximum).
+    visibility_map : float32 array (H, W) or None
+        HDR-VDP model: the per-pixel probability-summation map S before spatial pooling
+        (``P = 1 - 0.5 ** (S * sum(S) / max(S))``); None for the Daly model.
     """
 
     probability_map: np.ndarray
     p75_share: float
     p95_share: float
+    detection_probability: float = 0.0
+    visibility_map: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -70,6 +90,14 @@ class VdpOptions:
     masking_slope: float = 0.7
     sensitivity_scale: float = 1.0
     field_deg: float = DEFAULT_FIELD_DEG
+    model: str = "hdrvdp"
+
+    @property
+    def hdrvdp_parameters(self) -> hdrvdp.HdrVdpParameters:
+        base = hdrvdp.HdrVdpParameters()
+        return hdrvdp.HdrVdpParameters(sensitivity=base.sensitivity * self.sensitivity_scale, mask_p=base.mask_p,
+                                       mask_q=base.mask_q, mask_self=base.mask_self, mask_xo=base.mask_xo,
+                                       beta=self.beta)
 
 
 def default_levels(ppd: float, shape: tuple[int, int]) -> int:
@@ -85,10 +113,8 @@ def vdp(
     reference,
     test,
     *,
-    display: Display | None = None,
-    ppd: float | None = None,
-    data_range: float | None = None,
-    linear: bool = False,
+    viewing: ViewingConditions | None = None,
+    model: str = "hdrvdp",
     levels: int | None = None,
     orientations: int = 4,
     beta: float = 3.5,
@@ -102,71 +128,104 @@ def vdp(
     Parameters
     ----------
     reference, test : array (H, W) or (H, W, 3)
-        Display values (sRGB unless `linear`), same shape. At least 32 px on each side.
-    display : Display, optional
-        Viewing conditions; default ``Display()``: 24-inch 1920x1080 at 0.7 m,
-        100 cd/m^2 peak, 0.5 cd/m^2 black (the thesis's set-up).
-    ppd : float, optional
-        Pixels per degree; overrides the display's geometry (the display still maps
-        values to luminance).
-    data_range : float, optional
-        Value of full white; implied by integer dtypes, required for floats.
-    linear : bool, default False
-        Values are linear light rather than sRGB-encoded.
+        Display values (sRGB unless ``viewing.linear``), same shape. At least 32 px on
+        each side.
+    viewing : ViewingConditions, optional
+        Display, pixels per degree, value range and coding; default
+        ``ViewingConditions()``: 24-inch 1920x1080 at 0.7 m, 100 cd/m^2 peak,
+        0.5 cd/m^2 black (the thesis's set-up), integer images at their full range.
+    model : {"hdrvdp", "daly"}, default "hdrvdp"
+        HDR-VDP-2/3 (Mantiuk et al. 2011; agrees with HDR-VDP-3.0.7, see docs/iqm.md) or
+        the Daly-style VDP (see the module docstring).
     levels : int, optional
-        Octave scales above the low-pass residue (>= 2): scale 0 is the non-oriented
-        high-pass (above 0.25 cycles/pixel), the others are oriented. By default down to
-        an oriented band centred at >= 0.5 cycles/degree (5 at 44 px/degree), limited by
-        the image size (the residue keeps at least 8 samples).
+        Octave scales above the low-pass residue (>= 2); scale 0 is the non-oriented
+        high band, the others are oriented. By default as many as the frequency floor
+        (HDR-VDP: base band at >= 0.5 cycles/degree; Daly: oriented bands centred at
+        >= 0.5 cycles/degree) and the image size (residue of >= 8 samples) allow:
+        5 at 44 px/degree.
     orientations : int, default 4
         Orientations per scale (0, 45, 90, 135 degrees for 4).
     beta : float, default 3.5
-        Weibull slope of the psychometric function, also the probability-summation
-        exponent across bands.
+        Slope of the psychometric function, also the probability-summation exponent.
     masking_slope : float, default 0.7
-        Slope of Daly's threshold elevation above threshold (0.65 to 1.0 in Daly 1993).
+        Daly model: slope of the threshold elevation above threshold (0.65 to 1.0 in
+        Daly 1993).
     sensitivity_scale : float, default 1.0
-        Multiplies the CSF (an observer more or less sensitive than Barten's standard).
+        Multiplies the model's sensitivity (an observer more or less sensitive).
     adaptation_luminance : float, optional
-        Global adapting luminance in cd/m^2 that shapes the CSF; default the geometric
-        mean of the reference luminance.
+        Daly model: global adapting luminance in cd/m^2 that shapes the CSF; default the
+        geometric mean of the reference luminance.
     field_deg : float, default 10.0
-        Field size X0 of Barten's CSF in degrees.
+        Daly model: field size X0 of Barten's CSF in degrees.
 
     Returns
     -------
     VdpResult
         ``probability_map`` (float32, (H, W), in [0, 1]), ``p75_share`` and
         ``p95_share`` (shares of pixels with P > 0.75 and > 0.95; the statistics of
-        the HDR-VDP reports used in Azari 2018, chapters 6 and 7).
+        the HDR-VDP reports used in Azari 2018, chapters 6 and 7),
+        ``detection_probability`` and, for HDR-VDP, ``visibility_map``.
 
     References
     ----------
-    Daly, S. (1993). The visible differences predictor: an algorithm for the assessment of
-    image fidelity. In A. B. Watson (ed.), *Digital Images and Human Vision*, MIT Press,
-    179-206.
     Mantiuk, R., Kim, K. J., Rempel, A. G., Heidrich, W. (2011). HDR-VDP-2: a calibrated
     visual metric for visibility and quality predictions in all luminance conditions.
     *ACM Trans. Graph.* 30(4), 40.
+    Daly, S. (1993). The visible differences predictor: an algorithm for the assessment of
+    image fidelity. In A. B. Watson (ed.), *Digital Images and Human Vision*, MIT Press,
+    179-206.
     Barten, P. G. J. (1999). *Contrast Sensitivity of the Human Eye and Its Effects on
     Image Quality*. SPIE Press.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from btfrig.iqm.display import Display, ViewingConditions
+    >>> rng = np.random.default_rng(0)
+    >>> reference = rng.integers(60, 190, (128, 128)).astype(np.uint8)
+    >>> test = reference.copy()
+    >>> test[32:64, 32:64] = np.clip(test[32:64, 32:64] + rng.normal(0, 30, (32, 32)), 0, 255).astype(np.uint8)
+    >>> result = vdp(reference, test, viewing=ViewingConditions(display=Display(black_level=1.0), ppd=44.81))
+    >>> result.probability_map.shape
+    (128, 128)
+    >>> inside = result.probability_map[32:64, 32:64].mean()
+    >>> outside = result.probability_map[96:, 96:].mean()
+    >>> bool(inside > 0.5 > outside), round(result.detection_probability, 2)
+    (True, 1.0)
+    >>> vdp(reference, reference).p75_share
+    0.0
     """
-    ref_lum, test_lum, options = prepare(reference, test, display=display, ppd=ppd, data_range=data_range,
-                                         linear=linear, levels=levels, orientations=orientations, beta=beta,
-                                         masking_slope=masking_slope, sensitivity_scale=sensitivity_scale,
-                                         field_deg=field_deg)
+    ref_lum, test_lum, options = prepare(reference, test, viewing=viewing, levels=levels, orientations=orientations,
+                                         beta=beta, masking_slope=masking_slope, sensitivity_scale=sensitivity_scale,
+                                         field_deg=field_deg, model=model)
+    if options.model == "hdrvdp":
+        visibility = visibility_map(ref_lum, test_lum, options)
+        probability = hdrvdp.pooled_probability(visibility)
+        detection = float(probability.max()) if probability.size else 0.0
+        return VdpResult(probability, share_above(probability, 0.75), share_above(probability, 0.95), detection,
+                         visibility)
     if adaptation_luminance is None:
         adaptation_luminance = geometric_mean(ref_lum)
     probability = probability_map(ref_lum, test_lum, options, adaptation_luminance)
-    return VdpResult(probability, share_above(probability, 0.75), share_above(probability, 0.95))
+    return VdpResult(probability, share_above(probability, 0.75), share_above(probability, 0.95),
+                     float(probability.max()))
 
 
-def prepare(reference, test, *, display, ppd, data_range, linear, levels, orientations, beta,
-            masking_slope, sensitivity_scale, field_deg) -> tuple[np.ndarray, np.ndarray, VdpOptions]:
+def visibility_map(ref_lum: np.ndarray, test_lum: np.ndarray, options: VdpOptions) -> np.ndarray:
+    """The HDR-VDP model's per-pixel visibility S on luminance images (before pooling)."""
+    return hdrvdp.visibility_map(ref_lum, test_lum, ppd=options.ppd, levels=options.levels,
+                                 params=options.hdrvdp_parameters, orientations=options.orientations)
+
+
+def prepare(reference, test, *, viewing, levels, orientations, beta, masking_slope, sensitivity_scale,
+            field_deg, model="hdrvdp") -> tuple[np.ndarray, np.ndarray, VdpOptions]:
     """Check the inputs and options; return both luminance images and the options."""
     ref, tst = as_pair(reference, test)
     require_min_size(ref, MIN_SIDE, what="the VDP's band decomposition")
-    display, ppd = resolve_ppd(display, ppd)
+    viewing = viewing_or_default(viewing)
+    ppd = viewing.pixels_per_degree
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
     if not (isinstance(orientations, int) and 2 <= orientations <= 8):
         raise ValueError(f"orientations must be an integer from 2 to 8, got {orientations!r}")
     for name, value in (("beta", beta), ("masking_slope", masking_slope),
@@ -175,17 +234,17 @@ def prepare(reference, test, *, display, ppd, data_range, linear, levels, orient
             raise ValueError(f"{name} must be a positive finite number, got {value!r}")
     shape = ref.shape[:2]
     if levels is None:
-        levels = default_levels(ppd, shape)
+        levels = hdrvdp.band_levels(ppd, shape) if model == "hdrvdp" else default_levels(ppd, shape)
     elif not isinstance(levels, int) or levels < 2:
         raise ValueError(f"levels must be an integer >= 2, got {levels!r}")
     elif min(shape) < 8 * bank.band_step(levels):
         raise ValueError(f"image is {shape[0]}x{shape[1]} pixels; {levels} VDP levels need at least "
                          f"{8 * bank.band_step(levels)} on each side")
-    ref_lum = display.luminance(ref, data_range=data_range, linear=linear)
-    test_lum = display.luminance(tst, data_range=data_range, linear=linear)
+    ref_lum = viewing.luminance(ref)
+    test_lum = viewing.luminance(tst)
     options = VdpOptions(ppd=ppd, levels=levels, orientations=orientations, beta=float(beta),
                          masking_slope=float(masking_slope), sensitivity_scale=float(sensitivity_scale),
-                         field_deg=float(field_deg))
+                         field_deg=float(field_deg), model=model)
     return ref_lum, test_lum, options
 
 
@@ -202,7 +261,7 @@ def share_above(probability: np.ndarray, level: float, mask: np.ndarray | None =
 
 def probability_map(ref_lum: np.ndarray, test_lum: np.ndarray, options: VdpOptions,
                     adaptation_luminance: float) -> np.ndarray:
-    """The VDP on luminance images (cd/m^2): float32 (H, W) detection probabilities."""
+    """The Daly model on luminance images (cd/m^2): float32 (H, W) detection probabilities."""
     height, width = ref_lum.shape
     # The DFT makes the image periodic: a mirrored border of one coarse-band step on every
     # side keeps one edge's content from wrapping onto the opposite edge. It is a multiple
