@@ -6,12 +6,17 @@ import numpy as np
 import pytest
 
 from btfrig.planning import joint_steps, kinematics
-from btfrig.rig import JOINT_NAMES, load_rig
+from btfrig.rig import JOINT_NAMES, load_rig, parse_rig
 
 
 @pytest.fixture(scope="module")
 def rig(rig_path):
     return load_rig(rig_path)
+
+
+@pytest.fixture
+def rig_text(rig_path):
+    return rig_path.read_text()
 
 
 def test_quantisation_error_is_at_most_half_a_microstep_per_joint(rig):
@@ -39,15 +44,18 @@ def test_absolute_positions_do_not_accumulate_rounding(rig):
 
 
 def test_targets_keep_backlash_room_below_and_round_inside(rig):
-    # S4: travel from 10°, backlash 0.2°: a target approached from below overshoots to
-    # target - 0.2°, so targets start at 10.2° (1208.9 steps: the first step is 1209).
+    # S4: travel from 10° (1185.2 steps: the first step inside is 1186), backlash 0.2° =
+    # 23.7 steps, rounded up to an overshoot of 24 so the last upward leg takes up all the
+    # play: targets start at step 1210 (10.209°).
     s4 = rig.joints["S4"]
     assert s4.target_range_deg == (10.2, 160.0)
-    assert s4.target_steps()[0] == 1209 and s4.steps_to_degrees(1208) < 10.2 <= s4.steps_to_degrees(1209)
+    assert joint_steps.travel_steps(s4)[0] == 1186 and joint_steps.overshoot_steps(s4) == 24
+    assert joint_steps.target_steps(s4) == (1210, 18962)  # 160° = 18962.96 steps
     steps = joint_steps.quantise(rig, np.array([[0.0, 0.0, 0.0, 10.2], [0.0, 0.0, 0.0, 10.0]]))
-    assert steps[:, 3].tolist() == [1209, 1209]  # rounding to 1209 / below range: nearest inside
-    assert s4.steps_to_degrees(1209) - s4.backlash_deg >= s4.travel_deg.min
-    assert joint_steps.first_step_at_or_above(rig, "S4", 10.2) == 1209
+    assert steps[:, 3].tolist() == [1210, 1210]  # 10.2° rounds to 1209, below the range: nearest inside
+    assert s4.steps_to_degrees(1210 - joint_steps.overshoot_steps(s4)) >= s4.travel_deg.min
+    assert s4.steps_to_degrees(joint_steps.overshoot_steps(s4)) >= s4.backlash_deg
+    assert joint_steps.first_step_at_or_above(rig, "S4", 10.2) == 1210
     assert joint_steps.first_step_at_or_above(rig, "S4", 20.0) == 2371  # 20° = 2370.37 steps
 
 
@@ -63,3 +71,41 @@ def test_achieved_directions_stay_within_the_half_step_bound(rig):
     err = joint_steps.direction_error_deg(rig, steps, wi[res.ok], wo[res.ok])
     assert err.max() <= bound
     assert err.max() > 0  # quantisation really moves the directions
+
+
+def test_angle_to_steps_rounds_half_away_from_zero(tmp_path, rig_text):
+    # 360 full steps, no microstepping, no gear: one step per degree, so ties are exact floats.
+    text = rig_text.replace("full_steps_per_rev: 200\n    microsteps: 16", "full_steps_per_rev: 360\n    microsteps: 1", 1)
+    rig = parse_rig(text, tmp_path / "one-step-per-degree.yaml")
+    j = rig.joints["S1"]
+    assert j.steps_per_degree == 1
+    assert [joint_steps.angle_to_steps(j, d) for d in (0.5, -0.5, 1.5, -2.5, 2.4999, -0.4999)] == [1, -1, 2, -3, 2, 0]
+
+
+def test_steps_and_degrees_round_trip(rig_path):
+    rig = load_rig(rig_path)
+    for joint in rig.joints.values():
+        half = 0.5 / float(joint.steps_per_degree)
+        for n in range(-40000, 40000, 997):
+            assert joint_steps.angle_to_steps(joint, joint.steps_to_degrees(n)) == n
+        for k in range(-3000, 3000, 7):
+            deg = k * 0.123456789
+            assert abs(joint.steps_to_degrees(joint_steps.angle_to_steps(joint, deg)) - deg) <= half + 1e-12
+
+
+def test_the_approach_overshoot_takes_up_the_whole_backlash(rig):
+    # S1: backlash 0.10° is less than one microstep (0.1125°): the overshoot is one step, not zero.
+    s1 = rig.joints["S1"]
+    assert joint_steps.overshoot_steps(s1) == 1
+    assert joint_steps.approach_via(s1, 100, 50) == 49  # ends moving down: go below first
+    assert joint_steps.approach_via(s1, 50, 100) is None and joint_steps.approach_via(s1, 50, 50) is None
+
+
+def test_rig_file_numbers_are_read_as_their_decimals(tmp_path, rig_text):
+    # 0.3° at 10 steps per degree is exactly 3 steps; the binary float 0.3 is a hair below,
+    # which would floor to 2 or make the overshoot's ceiling depend on float noise.
+    text = rig_text.replace("full_steps_per_rev: 200\n    microsteps: 16", "full_steps_per_rev: 3600\n    microsteps: 1", 1)
+    text = text.replace("backlash_deg: 0.10", "backlash_deg: 0.3", 1)
+    j = parse_rig(text, tmp_path / "ten-steps-per-degree.yaml").joints["S1"]
+    assert j.steps_per_degree == 10 and j.backlash_deg == 0.3
+    assert joint_steps.overshoot_steps(j) == 3

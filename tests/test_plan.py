@@ -65,9 +65,10 @@ def test_steps_are_the_truth_of_every_capture(rig, pre_scan):
     deg = joint_steps.steps_to_degrees(rig, steps)
     assert np.array_equal(deg, np.array([[c.joint_deg[n] for n in JOINT_NAMES] for c in pre_scan.captures]))
     for col, name in enumerate(JOINT_NAMES):
-        lo, hi = rig.joints[name].target_steps()  # inside travel, with backlash room below
+        lo, hi = joint_steps.target_steps(rig.joints[name])  # inside travel, with backlash room below
         assert steps[:, col].min() >= lo and steps[:, col].max() <= hi
-        assert all(rig.joints[name].steps_within_travel(int(s)) for s in steps[:, col])
+        t_lo, t_hi = joint_steps.travel_steps(rig.joints[name])
+        assert t_lo <= steps[:, col].min() - joint_steps.overshoot_steps(rig.joints[name]) and steps[:, col].max() <= t_hi
     wi, wo = kinematics.forward_many(rig, deg)
     ach = np.array([c.achieved.as_tuple() for c in pre_scan.captures])
     assert np.allclose(kinematics.angle_between(wi, kinematics.directions(ach[:, 0], ach[:, 1])), 0, atol=1e-9)
@@ -143,7 +144,7 @@ def test_unreachable_pairs_are_listed_with_reasons(rig_path, tmp_path):
 
 
 def test_near_pairs_are_shifted_or_skipped_not_lost(rig, tmp_path):
-    # 10.1° apart: clear of the lens (10°) but below the arm's lowest target (10.2°).
+    # 10.1° apart: clear of the lens (10°) but below the arm's lowest target (10.2° and a bit).
     views = tmp_path / "views.yaml"
     views.write_text("name: near\ndirections:\n  - {theta: 40, phi: 0}\n")
     lights = tmp_path / "lights.yaml"
@@ -151,7 +152,7 @@ def test_near_pairs_are_shifted_or_skipped_not_lost(rig, tmp_path):
     shifted = build_plan(rig, f"{lights}:{views}", "shift")
     assert [c.action for c in sorted(shifted.captures, key=lambda c: c.light_index)] == ["shifted", "none"]
     moved = next(c for c in shifted.captures if c.action == "shifted")
-    assert moved.target.phi_i == pytest.approx(0.0) and moved.target.theta_i == pytest.approx(40 + 10.2009375)
+    assert moved.target.phi_i == pytest.approx(0.0) and moved.target.theta_i == pytest.approx(40 + 1210 * 27 / 3200)  # S4's first target step
     skipped = build_plan(rig, f"{lights}:{views}", "skip")
     assert [(d.reason, d.light_index) for d in skipped.skipped] == [("too_close_to_lens", 0)]
     assert not shifted.unreachable and not skipped.unreachable

@@ -51,26 +51,6 @@ def test_steps_per_degree_is_the_exact_gear_ratio(rig_path):
     assert Fraction(3) * s4.steps_per_degree == Fraction(200, 9) * 16
 
 
-def test_degrees_to_steps_rounds_half_away_from_zero(tmp_path, rig_text):
-    # 360 full steps, no microstepping, no gear: one step per degree, so ties are exact floats.
-    text = rig_text.replace("full_steps_per_rev: 200\n    microsteps: 16", "full_steps_per_rev: 360\n    microsteps: 1", 1)
-    rig = parse_rig(text, tmp_path / "one-step-per-degree.yaml")
-    j = rig.joints["S1"]
-    assert j.steps_per_degree == 1
-    assert [j.degrees_to_steps(d) for d in (0.5, -0.5, 1.5, -2.5, 2.4999, -0.4999)] == [1, -1, 2, -3, 2, 0]
-
-
-def test_steps_and_degrees_round_trip(rig_path):
-    rig = load_rig(rig_path)
-    for joint in rig.joints.values():
-        half = 0.5 / float(joint.steps_per_degree)
-        for n in range(-40000, 40000, 997):
-            assert joint.degrees_to_steps(joint.steps_to_degrees(n)) == n
-        for k in range(-3000, 3000, 7):
-            deg = k * 0.123456789
-            assert abs(joint.steps_to_degrees(joint.degrees_to_steps(deg)) - deg) <= half + 1e-12
-
-
 def test_wrong_type_names_file_key_and_line(tmp_path, rig_text):
     path = broken(tmp_path, rig_text, "pinion_teeth: 9}", "pinion_teeth: nine}")
     with pytest.raises(ConfigError) as err:

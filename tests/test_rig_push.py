@@ -11,6 +11,7 @@ import pytest
 import yaml
 
 from btfrig.link.plan_gcode import GcodeError, check_rig_settings, degrees_for_steps, rig_setup_gcode
+from btfrig.planning import joint_steps
 from btfrig.rig import load_rig
 from btfrig.link.riglink import RigLink
 from btfrig_sim.simavr import SimavrRig
@@ -35,7 +36,7 @@ def other_rig(rig_path: Path, tmp_path_factory: pytest.TempPathFactory):
 
 def push_and_move(port: str, rig) -> tuple[list[str], dict[str, int], dict[str, int]]:
     targets = {"S1": 7.3, "S2": -12.0, "S3": 95.0, "S4": 47.25}
-    want = {rig.joints[j].gcode_axis: rig.joints[j].degrees_to_steps(d) for j, d in targets.items()}
+    want = {rig.joints[j].gcode_axis: joint_steps.angle_to_steps(rig.joints[j], d) for j, d in targets.items()}
     with RigLink(port) as link:
         for line in rig_setup_gcode(rig):
             assert link.send(line).errors == [], line

@@ -38,7 +38,7 @@ def test_slowest_axis_sets_the_time_plus_settle(model):
 def test_backlash_makes_downward_moves_overshoot_and_return(model):
     up = model.move_time(np.array([10.0, 0, 0, 0]))
     down = model.move_time(np.array([-10.0, 0, 0, 0]))
-    b = 0.10  # S1's backlash
+    b = 9 / 80  # S1's backlash, 0.10°, rounded up to one whole microstep (0.1125°)
     expected_down = trapezoid_time(np.array(10 + b), 40.0, 80.0) + trapezoid_time(np.array(b), 40.0, 80.0) + 0.5
     assert down == pytest.approx(expected_down)
     assert down > up

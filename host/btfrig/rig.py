@@ -120,25 +120,8 @@ class Joint(_Strict):
     def degrees_per_step(self) -> float:
         return float(1 / self.steps_per_degree)
 
-    def degrees_to_steps(self, deg: float) -> int:
-        """The integer microstep nearest an absolute position (half away from zero).
-
-        One rounding on the absolute position, exact in rational arithmetic, so a
-        sequence of targets never accumulates rounding.
-        """
-        # deg is a binary fraction p/q exactly; steps = p·num / (q·den), rounded in integers.
-        spd = self.steps_per_degree
-        p, q = float(deg).as_integer_ratio()
-        num, den = abs(p) * spd.numerator, q * spd.denominator
-        n = (2 * num + den) // (2 * den)
-        return n if p >= 0 else -n
-
     def steps_to_degrees(self, steps: int) -> float:
         return float(Fraction(int(steps)) / self.steps_per_degree)
-
-    def steps_within_travel(self, steps: int) -> bool:
-        deg = Fraction(int(steps)) / self.steps_per_degree
-        return Fraction(self.travel_deg.min) <= deg <= Fraction(self.travel_deg.max)
 
     @property
     def target_range_deg(self) -> tuple[float, float]:
@@ -146,23 +129,10 @@ class Joint(_Strict):
 
         Targets are approached from below: a move ending downwards overshoots by the
         backlash and comes back up, and that overshoot must stay inside travel (the
-        firmware's soft limits are the travel).
+        firmware's soft limits are the travel). In steps, with the overshoot rounded up
+        to whole microsteps: `btfrig.planning.joint_steps.target_steps`.
         """
         return (self.travel_deg.min + self.backlash_deg, self.travel_deg.max)
-
-    def target_steps(self) -> tuple[int, int]:
-        """The first and last microstep inside `target_range_deg` (both inclusive)."""
-        lo, hi = self.target_range_deg
-        return (
-            math.ceil(Fraction(self.travel_deg.min) * self.steps_per_degree + Fraction(self.backlash_deg) * self.steps_per_degree),
-            math.floor(Fraction(hi) * self.steps_per_degree),
-        )
-
-    def travel_steps(self) -> tuple[int, int]:
-        """The first and last microstep inside travel (both inclusive)."""
-        lo = math.ceil(Fraction(self.travel_deg.min) * self.steps_per_degree)
-        hi = math.floor(Fraction(self.travel_deg.max) * self.steps_per_degree)
-        return lo, hi
 
 
 class Kinematics(_Strict):

@@ -1,21 +1,23 @@
 """A plan as G-code: the lines the session runner sends the firmware, in order.
 
 Every target is the plan's integer steps, written in degrees with 6 decimals from the
-exact ratio (steps * den / num, rounded half away from zero). The firmware parses those
-6 decimals exactly and rounds once on the absolute position, so it lands on the very
-step the plan asked for; `degrees_for_steps` checks that round trip for every target.
+exact ratio (steps * den / num, rounded by `joint_steps.round_half_away`). The firmware
+parses those 6 decimals exactly and rounds once on the absolute position, by the same
+rule, so it lands on the very step the plan asked for; `degrees_for_steps` checks that
+round trip for every target.
 
-Axes with backlash approach each target from below (the plan's `approach: from_below`):
-a move that would end going down first overshoots by the joint's backlash, then comes up.
+Axes with backlash approach each target from below (the plan's `approach: from_below`),
+by the rule of `joint_steps.approach_via`: a move that would end going down first
+overshoots by the joint's backlash, rounded up to whole steps, then comes up.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from fractions import Fraction
 
 from btfrig.errors import BtfrigError
+from btfrig.planning.joint_steps import approach_via, round_half_away
 from btfrig.planning.plan_file import Plan
 from btfrig.rig import Rig
 
@@ -26,20 +28,14 @@ class GcodeError(BtfrigError):
     """A step target cannot be written so that the firmware lands on it."""
 
 
-def _round_half_away(x: Fraction) -> int:
-    n = abs(x.numerator) * 2 + x.denominator
-    q = n // (2 * x.denominator)
-    return q if x >= 0 else -q
-
-
 def firmware_steps(udeg: int, steps_per_degree: Fraction) -> int:
     """What the firmware makes of a micro-degree target (docs/firmware-protocol.md)."""
-    return _round_half_away(Fraction(udeg) * steps_per_degree / MICRO)
+    return round_half_away(Fraction(udeg) * steps_per_degree / MICRO)
 
 
 def degrees_for_steps(steps: int, steps_per_degree: Fraction, *, where: str = "") -> str:
     """The 6-decimal degree text that the firmware turns back into exactly `steps`."""
-    udeg = _round_half_away(Fraction(steps) / steps_per_degree * MICRO)
+    udeg = round_half_away(Fraction(steps) / steps_per_degree * MICRO)
     if firmware_steps(udeg, steps_per_degree) != steps:
         raise GcodeError(f"{where}: {steps} steps cannot be written in 6 decimals "
                          f"at {steps_per_degree} steps/degree")
@@ -110,16 +106,11 @@ def _move(rig: Rig, steps: dict[str, int], where: str) -> str:
 
 def approach_moves(rig: Rig, previous: dict[str, int], target: dict[str, int], *, where: str) -> list[str]:
     """The G1 lines from `previous` to `target` (steps by joint id): a joint with backlash
-    that would end moving down first overshoots below the target, then comes up."""
-    overshoot = dict(target)
-    needs = False
-    for joint_id, joint in rig.joints.items():
-        if joint.backlash_deg > 0 and target[joint_id] < previous[joint_id]:
-            # At most backlash_deg below the target: the plan keeps that much room
-            # above the soft limit, and no more.
-            room = math.floor(Fraction(str(joint.backlash_deg)) * joint.steps_per_degree)
-            overshoot[joint_id] = target[joint_id] - room
-            needs = True
+    that would end moving down first overshoots below the target (`joint_steps.approach_via`),
+    then comes up."""
+    via = {joint_id: approach_via(joint, previous[joint_id], target[joint_id]) for joint_id, joint in rig.joints.items()}
+    overshoot = {joint_id: target[joint_id] if s is None else s for joint_id, s in via.items()}
+    needs = any(s is not None for s in via.values())
     lines = [_move(rig, overshoot, where + " (backlash overshoot)")] if needs else []
     lines.append(_move(rig, target, where))
     return lines

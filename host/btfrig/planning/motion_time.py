@@ -6,7 +6,7 @@
 - All axes start and arrive together, so the slowest axis sets the move's time.
 - Axes with backlash approach every target from the same side, from below (the last
   motion is positive): a move that ends going negative overshoots by `backlash_deg`
-  and comes back up. That costs a longer first leg plus a second, short leg (the
+  (rounded up to whole microsteps: `joint_steps.overshoot_steps`) and comes back up. That costs a longer first leg plus a second, short leg (the
   return of every overshooting axis, again synchronised).
 - After the move the rig waits `timing.settle_s` for vibration to die down.
 
@@ -23,6 +23,7 @@ from functools import cached_property
 
 import numpy as np
 
+from btfrig.planning import joint_steps
 from btfrig.rig import JOINT_NAMES, Rig
 
 
@@ -40,7 +41,7 @@ class MoveModel:
 
     speed: np.ndarray
     accel: np.ndarray
-    backlash: np.ndarray
+    overshoot: np.ndarray  # degrees a downward move first goes below its target (joint_steps.overshoot_steps)
     settle_s: float
 
     @classmethod
@@ -49,17 +50,17 @@ class MoveModel:
         return cls(
             speed=np.array([x.max_speed_deg_s for x in j]),
             accel=np.array([x.max_accel_deg_s2 for x in j]),
-            backlash=np.array([x.backlash_deg for x in j]),
+            overshoot=np.array([joint_steps.overshoot_steps(x) / float(x.steps_per_degree) for x in j]),
             settle_s=rig.timing.settle_s,
         )
 
     def travel_time(self, delta: np.ndarray) -> np.ndarray:
         """Motion time (s, no settle) of moves by `delta` degrees (..., 4)."""
         delta = np.asarray(delta, float)
-        going_down = (delta < 0) & (self.backlash > 0)
-        first_leg = np.where(going_down, delta - self.backlash, delta)
+        going_down = (delta < 0) & (self.overshoot > 0)
+        first_leg = np.where(going_down, delta - self.overshoot, delta)
         t1 = np.max(trapezoid_time(first_leg, self.speed, self.accel), axis=-1)
-        t_return = trapezoid_time(self.backlash, self.speed, self.accel)
+        t_return = trapezoid_time(self.overshoot, self.speed, self.accel)
         t2 = np.max(np.where(going_down, t_return, 0.0), axis=-1)
         return t1 + t2
 
@@ -75,7 +76,7 @@ class MoveModel:
     @cached_property
     def _axes(self) -> list[tuple[float, float, float, float, float, float]]:
         out = []
-        for v, a, b in zip(self.speed.tolist(), self.accel.tolist(), self.backlash.tolist()):
+        for v, a, b in zip(self.speed.tolist(), self.accel.tolist(), self.overshoot.tolist()):
             t_back = b / v + v / a if b >= v * v / a else 2.0 * math.sqrt(b / a)
             out.append((v, a, v * v / a, v / a, b, t_back))
         return out

@@ -35,8 +35,8 @@ def start_pose_steps(rig: Rig) -> np.ndarray:
     out = []
     for name in JOINT_NAMES:
         j = rig.joints[name]
-        lo, hi = j.target_steps()
-        out.append(min(hi, max(lo, j.degrees_to_steps(0.0))))
+        lo, hi = joint_steps.target_steps(j)
+        out.append(min(hi, max(lo, joint_steps.angle_to_steps(j, 0.0))))
     return np.array(out, np.int64)
 
 
@@ -51,7 +51,7 @@ def shift_separation_deg(rig: Rig) -> float:
     joint = rig.joints[lj]
     cam = kinematics.camera_direction_world(rig)
     s = joint_steps.first_step_at_or_above(rig, lj, rig.min_light_angle_deg)
-    lo, hi = joint.target_steps()
+    lo, hi = joint_steps.target_steps(joint)
     while s <= hi:
         sep = math.degrees(float(kinematics.angle_between(cam, kinematics.light_direction_world(rig, joint.steps_to_degrees(s)))))
         if sep >= rig.light.min_separation_deg:

@@ -42,6 +42,7 @@ import btfrig
 from btfrig.link.plan_gcode import approach_moves, degrees_for_steps, rig_setup_gcode, shutter_lines, check_rig_settings
 from btfrig.link.line_protocol import LinkError, Reply
 from btfrig.link.riglink import RigLink
+from btfrig.planning import joint_steps
 
 from .dataset import Dataset, SessionState, Shot, plan_shots
 from .events import EventBus, Subscriber, make_event
@@ -347,7 +348,7 @@ class RunEngine:
         """Where the switchless joint stands, from the operator or the journal."""
         joint = self.rig.joints[jid]
         if self.options.turntable_deg is not None:
-            steps = joint.degrees_to_steps(float(self.options.turntable_deg))
+            steps = joint_steps.angle_to_steps(joint, float(self.options.turntable_deg))
             self.options.turntable_deg = None
             self._emit("turntable_set", joint=jid, steps=steps, by="operator")
             return steps
