@@ -111,6 +111,40 @@ def test_plan_file_round_trip(tmp_path, pre_scan):
     assert isinstance(again.captures[0].steps["S4"], int)
 
 
+def test_a_plan_carries_its_own_identity(tmp_path, pre_scan, rig):
+    assert pre_scan.plan_sha256 == pre_scan.content_sha256() and len(pre_scan.plan_sha256) == 64
+    path = tmp_path / "plan.yaml"
+    save_plan(pre_scan, path)
+    assert json.loads(path.read_text())["plan_sha256"] == pre_scan.plan_sha256
+    # Content, not bytes: the same plan as block YAML with its keys reordered has the same identity.
+    block = tmp_path / "block.yaml"
+    block.write_text(yaml.safe_dump(json.loads(path.read_text()), sort_keys=True))
+    assert load_plan(block).plan_sha256 == pre_scan.plan_sha256
+    # Another plan (another policy) is another identity.
+    assert build_plan(rig, "azari22:azari22", "skip").plan_sha256 != pre_scan.plan_sha256
+
+
+def test_a_plan_changed_after_planning_is_refused_naming_file_key_and_line(tmp_path, pre_scan):
+    path = tmp_path / "plan.yaml"
+    save_plan(pre_scan, path)
+    text = path.read_text()
+    s4 = pre_scan.captures[0].steps["S4"]
+    edited = text.replace(f'"S4": {s4}}}', f'"S4": {s4 + 1}}}', 1)  # one microstep on one capture
+    assert edited != text
+    path.write_text(edited)
+    with pytest.raises(ConfigError) as err:
+        load_plan(path)
+    line = text[: text.index('"plan_sha256"')].count("\n") + 1
+    msg = str(err.value)
+    assert msg.startswith(f"{path}:{line}: plan_sha256: {pre_scan.plan_sha256[:12]}... does not match")
+    assert "changed after planning" in msg and "\n" not in msg
+    without = json.loads(text)
+    del without["plan_sha256"]
+    path.write_text(json.dumps(without))
+    with pytest.raises(ConfigError, match=rf"^{path}: plan_sha256: missing key"):
+        load_plan(path)
+
+
 def test_plan_knows_its_rig(rig_path, tmp_path, pre_scan):
     pre_scan.check_rig(load_rig(rig_path))
     other = tmp_path / "other.yaml"

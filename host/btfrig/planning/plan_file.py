@@ -5,6 +5,13 @@ the coincidence policy and, per capture, the requested, target and achieved
 directions, the policy's action, the joint degrees and integer microsteps and the
 estimated move time. Pairs that could not be planned are listed with the reason.
 
+A plan carries its own identity next to the rig's: `plan_sha256`, the SHA-256 of its
+content in a canonical form (`content_sha256`: every key but `plan_sha256` itself, as
+compact JSON with sorted keys), so it names the plan whatever the file's layout
+(JSON or hand-written YAML, spacing, key order). `save_plan` stamps it and `load_plan`
+refuses a file whose content no longer matches it, so a session can pin both the rig
+and the plan it ran.
+
 Saved as YAML in JSON layout (one capture a line; JSON is YAML, and the json module
 reads the 6561 captures of the full set far faster than PyYAML), atomically
 (temporary file, fsync, rename), so a crash never leaves a half-written plan behind.
@@ -12,17 +19,20 @@ reads the 6561 captures of the full set far faster than PyYAML), atomically
 
 from __future__ import annotations
 
+import hashlib
+import json
 from pathlib import Path
 from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from btfrig.atomic_file import write_atomic
-from btfrig.config_yaml import dump_json_yaml, read_bytes, validate_json_or_yaml
+from btfrig.config_yaml import dump_json_yaml, read_bytes, validate_json_or_yaml, yaml_key_lines
 from btfrig.errors import ConfigError
 from btfrig.rig import JOINT_NAMES, Rig
 
 PLAN_FORMAT = "btfrig-plan/1"
+Sha256 = Annotated[str, Field(pattern=r"^[0-9a-f]{64}$")]
 
 
 class _Model(BaseModel):
@@ -83,7 +93,8 @@ class Plan(_Model):
     format: Literal["btfrig-plan/1"] = PLAN_FORMAT
     rig_name: str
     rig_path: str
-    rig_sha256: Annotated[str, Field(pattern=r"^[0-9a-f]{64}$")]
+    rig_sha256: Sha256
+    plan_sha256: Sha256 | None = None  # content_sha256(); stamped by the planner and save_plan
     scheme: str
     light_scheme: str
     view_scheme: str
@@ -114,6 +125,17 @@ class Plan(_Model):
                 f"{rig.path} (sha256 {rig.sha256[:12]}...): plan again for this rig"
             )
 
+    def content_sha256(self) -> str:
+        """SHA-256 (hex) of the plan's content: every key but `plan_sha256`, canonical JSON."""
+        content = self.model_dump(mode="json", exclude={"plan_sha256"})
+        text = json.dumps(content, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+    def stamped(self) -> "Plan":
+        """This plan with `plan_sha256` set to its content's hash."""
+        self.plan_sha256 = self.content_sha256()
+        return self
+
     @property
     def shifted(self) -> list[Capture]:
         return [c for c in self.captures if c.action == "shifted"]
@@ -125,6 +147,7 @@ class Plan(_Model):
             "policy": self.policy,
             "rig": self.rig_path,
             "rig_sha256": self.rig_sha256,
+            "plan_sha256": self.plan_sha256,
             "captures": len(self.captures),
             "skipped": len(self.skipped),
             "shifted": len(self.shifted),
@@ -153,13 +176,25 @@ def save_plan(plan: Plan, path: str | Path) -> None:
     Any YAML parser reads it (JSON is YAML); `load_plan` reads it through the json
     module, which for the full Bonn set is a hundred times faster than PyYAML.
     """
+    plan.stamped()
     write_atomic(path, dump_json_yaml(plan.model_dump(mode="json")).encode(), parents=True)
 
 
 def load_plan(path: str | Path) -> Plan:
     """Read and validate a plan file (JSON-layout or hand-written YAML).
 
-    Raises ConfigError naming file, key path and line.
+    Raises ConfigError naming file, key path and line, also when the content does not
+    match the plan's own `plan_sha256` (the file was changed after it was planned).
     """
     p = Path(path)
-    return validate_json_or_yaml(read_bytes(p, "plan file"), p, Plan, what="plan file")
+    raw = read_bytes(p, "plan file")
+    plan = validate_json_or_yaml(raw, p, Plan, what="plan file")
+    if plan.plan_sha256 is None:
+        raise ConfigError(f"{p}: plan_sha256: missing key: the plan carries no identity of its own; plan again")
+    actual = plan.content_sha256()
+    if plan.plan_sha256 != actual:
+        line = yaml_key_lines(raw).get(("plan_sha256",))
+        raise ConfigError(
+            f"{p}{f':{line}' if line else ''}: plan_sha256: {plan.plan_sha256[:12]}... does not match the plan's "
+            f"content (sha256 {actual}): the file was changed after planning; plan again")
+    return plan

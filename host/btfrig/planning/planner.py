@@ -270,4 +270,4 @@ def build_plan(rig: Rig, spec: str, policy: Policy = "shift") -> Plan:
         total_time_s=motion + capture_time,
         max_angle_error_deg=float(err.max()) if len(err) else 0.0,
         angle_error_bound_deg=joint_steps.half_step_error_bound_deg(rig),
-    )
+    ).stamped()
