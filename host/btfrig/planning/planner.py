@@ -5,10 +5,10 @@
    pairs above all) are dropped (`skip`) or have their light moved to the nearest
    reachable direction (`shift`, the default, as in the Bonn data).
 3. Inverse kinematics for every pair; what no pose reaches is listed with the reason.
-4. The captures are ordered for least motion time (btfrig.sequencing).
+4. The captures are ordered for least motion time (btfrig.planning.sequencing).
 5. The turntable is unwound along that order (the equivalent angles inside the
-   cable's travel that cost least motion, btfrig.sequencing.unwind), then every joint is quantised to integer
-   microsteps on its absolute position (btfrig.joint_steps).
+   cable's travel that cost least motion, btfrig.planning.sequencing.unwind), then every joint is quantised to integer
+   microsteps on its absolute position (btfrig.planning.joint_steps).
 6. Achieved directions, angle errors and move times come from those integer steps.
 """
 
@@ -20,11 +20,11 @@ from typing import Literal
 
 import numpy as np
 
-from btfrig import kinematics, joint_steps, schemes
-from btfrig.motion_time import MoveModel
-from btfrig.plan import Capture, Directions, Dropped, Plan
+from btfrig.planning import kinematics, joint_steps, schemes
+from btfrig.planning.motion_time import MoveModel
+from btfrig.planning.plan_file import Capture, Directions, Dropped, Plan
 from btfrig.rig import JOINT_NAMES, Rig
-from btfrig.sequencing import order_poses, unwind
+from btfrig.planning.sequencing import order_poses, unwind
 
 Policy = Literal["skip", "shift"]
 COINCIDENT_RAD = 1e-9
@@ -35,8 +35,8 @@ def start_pose_steps(rig: Rig) -> np.ndarray:
     out = []
     for name in JOINT_NAMES:
         j = rig.joints[name]
-        lo, hi = j.target_steps()
-        out.append(min(hi, max(lo, j.degrees_to_steps(0.0))))
+        lo, hi = joint_steps.target_steps(j)
+        out.append(min(hi, max(lo, joint_steps.angle_to_steps(j, 0.0))))
     return np.array(out, np.int64)
 
 
@@ -51,7 +51,7 @@ def shift_separation_deg(rig: Rig) -> float:
     joint = rig.joints[lj]
     cam = kinematics.camera_direction_world(rig)
     s = joint_steps.first_step_at_or_above(rig, lj, rig.min_light_angle_deg)
-    lo, hi = joint.target_steps()
+    lo, hi = joint_steps.target_steps(joint)
     while s <= hi:
         sep = math.degrees(float(kinematics.angle_between(cam, kinematics.light_direction_world(rig, joint.steps_to_degrees(s)))))
         if sep >= rig.light.min_separation_deg:
@@ -270,4 +270,4 @@ def build_plan(rig: Rig, spec: str, policy: Policy = "shift") -> Plan:
         total_time_s=motion + capture_time,
         max_angle_error_deg=float(err.max()) if len(err) else 0.0,
         angle_error_bound_deg=joint_steps.half_step_error_bound_deg(rig),
-    )
+    ).stamped()
