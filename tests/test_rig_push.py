@@ -11,6 +11,7 @@ import pytest
 import yaml
 
 from btfrig.link.plan_gcode import GcodeError, check_rig_settings, degrees_for_steps, rig_setup_gcode
+from btfrig.link.rig_identity import build_report
 from btfrig.rig import load_rig
 from btfrig.link.riglink import RigLink
 from btfrig_sim.simavr import SimavrRig
@@ -75,6 +76,7 @@ def test_the_firmware_takes_the_pushed_rig_and_reports_it_back(other_rig, firmwa
 
 def test_a_firmware_that_kept_other_settings_is_named(other_rig, rig_path: Path) -> None:
     default = load_rig(rig_path)
-    report = ["echo:" + line for line in rig_setup_gcode(default)]  # what a board with defaults reports
+    # What a board with defaults reports (it was built for the default rig: same wiring).
+    report = ["echo:" + line for line in rig_setup_gcode(default)] + ["echo:" + build_report(default)]
     with pytest.raises(GcodeError, match=r"M350.*the rig file wants 'M350 X8 Y16 Z16 A16'"):
         check_rig_settings(other_rig, report)

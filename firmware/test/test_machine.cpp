@@ -242,6 +242,13 @@ TEST_CASE_FIXTURE(Booted, "M503 replayed reproduces the settings") {
     CHECK(memcmp(&changed, &now, sizeof(Settings)) == 0);
 }
 
+TEST_CASE_FIXTURE(Booted, "M503 ends with what the build fixed: the rig, DIR inversion, home side, switch polarity") {
+    const std::string report = fake::run("M503\n");
+    CHECK(report.find("echo:; rig azari2017: X I0 H-1 L1 Y I0 H-1 L1 Z I0 H0 A I0 H-1 L1\nok\n") !=
+          std::string::npos);
+    CHECK(fake::run("; rig azari2017: X I1\n") == "");  // replayed, it is a comment
+}
+
 TEST_CASE_FIXTURE(Booted, "M208 keeps minima below maxima") {
     CHECK(fake::run("M208 X-90\n") == "Error:M208: X minimum must be below maximum\nok\n");
     CHECK(machine::settings().axis[0].soft_max_udeg == 80000000);

@@ -28,19 +28,7 @@ void report_shutter() {
 }
 
 bool check(char letter, const GcodeCommand& c, int64_t lo, int64_t hi) {
-    if (!c.has_value(letter)) return true;
-    const GcodeWord& w = c[letter];
-    if (w.micro % 1000000 == 0 && w.micro / 1000000 >= lo && w.micro / 1000000 <= hi) return true;
-    print(FS("Error:M241 "));
-    print_char(letter);
-    print(FS(" out of range ["));
-    print_int(lo);
-    print(FS(", "));
-    print_int(hi);
-    print(FS("]: "));
-    print_text(w.text, w.text_len);
-    println();
-    return false;
+    return !c.has_value(letter) || in_range(241, letter, c[letter], lo, hi, true);
 }
 
 void m241(const GcodeCommand& c) {

@@ -2,10 +2,9 @@
 #include "hal.h"
 #include "machine.h"
 #include "print.h"
+#include "rig_defaults.h"
 
 namespace machine_detail {
-
-namespace {
 
 // "Error:M350 X out of range [1, 256]: 0"
 bool in_range(uint16_t code, char letter, const GcodeWord& w, int64_t lo, int64_t hi,
@@ -32,6 +31,8 @@ bool in_range(uint16_t code, char letter, const GcodeWord& w, int64_t lo, int64_
     println();
     return false;
 }
+
+namespace {
 
 void echo_code(uint16_t code) {
     print(FS("echo:M"));
@@ -246,6 +247,41 @@ void load() {
     print_echo(FS("Settings loaded"));
 }
 
+// What this build fixed at compile time (rig_defaults.h), so the host can refuse a board
+// built for another rig: a comment line (a replayed M503 skips it), per axis I = DIR
+// inverted, H = home side (-1 min, 1 max, 0 no switch), L = switch active low.
+constexpr uint8_t mask_of(const bool (&flags)[kAxes]) {
+    return static_cast<uint8_t>(flags[0] | flags[1] << 1 | flags[2] << 2 | flags[3] << 3);
+}
+constexpr uint8_t kInvertMask = mask_of(rig_defaults::kInvertDir);
+constexpr uint8_t kSwitchMask = mask_of(rig_defaults::kHasEndstop);
+constexpr uint8_t kActiveLowMask = mask_of(rig_defaults::kEndstopActiveLow);
+constexpr uint8_t kHomeMaxMask = static_cast<uint8_t>(
+    (rig_defaults::kHomeDir[0] > 0) | (rig_defaults::kHomeDir[1] > 0) << 1 |
+    (rig_defaults::kHomeDir[2] > 0) << 2 | (rig_defaults::kHomeDir[3] > 0) << 3);
+
+void report_rig() {
+    print(FS("echo:; rig "));
+    print(rig_defaults::kRigName);
+    print_char(':');
+    for (uint8_t i = 0; i < kAxes; ++i) {
+        const uint8_t bit = static_cast<uint8_t>(1 << i);
+        const bool has_switch = kSwitchMask & bit;
+        print_char(' ');
+        print_char(kAxisLetters[i]);
+        print(FS(" I"));
+        print_char((kInvertMask & bit) ? '1' : '0');
+        print(FS(" H"));
+        if (has_switch && !(kHomeMaxMask & bit)) print_char('-');
+        print_char(has_switch ? '1' : '0');
+        if (has_switch) {
+            print(FS(" L"));
+            print_char((kActiveLowMask & bit) ? '1' : '0');
+        }
+    }
+    println();
+}
+
 void report_all() {
     report_m350();
     for (uint8_t i = 0; i < kAxes; ++i) report_m730(i);
@@ -282,6 +318,7 @@ void report_all() {
         print_int(t.durations_us[i]);
         println();
     }
+    report_rig();
 }
 
 }  // namespace

@@ -59,6 +59,10 @@ void print_error(FlashStr what);     // "Error:<what>\n"
 void print_echo(FlashStr what);      // "echo:<what>\n"
 void print_text(const char* text, uint8_t len);
 int8_t axis_index(char letter);      // 'X' -> 0 ... 'A' -> 3, else -1
+// True if w is in [lo, hi] (a whole number if integer); else prints
+// "Error:M<code> <letter> out of range [lo, hi]: <text>" (bounds in micro-units
+// printed as degrees unless integer) and returns false.
+bool in_range(uint16_t code, char letter, const GcodeWord& w, int64_t lo, int64_t hi, bool integer);
 float deg(int64_t micro);            // micro-units -> float degrees
 
 // Command groups: each returns true if it knew the command.

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from btfrig.errors import BtfrigError
+from btfrig.link.rig_identity import check_rig_build
 from btfrig.planning.plan_file import Plan
 from btfrig.rig import Rig
 
@@ -90,7 +91,10 @@ def rig_setup_gcode(rig: Rig) -> list[str]:
 
 def check_rig_settings(rig: Rig, m503_lines: list[str]) -> None:
     """Raise GcodeError unless the firmware's `M503` report holds every setting the rig
-    file asks for (the lines of `rig_setup_gcode`), naming the first that differs."""
+    file asks for (the lines of `rig_setup_gcode`), naming the first that differs; and
+    RigMismatchError (btfrig.link.rig_identity) if the board was built for a rig with
+    other compiled-in wiring (DIR inversion, switches, home sides, switch polarity)."""
+    check_rig_build(rig, m503_lines)
     reported = {line.removeprefix("echo:").strip() for line in m503_lines}
     for wanted in rig_setup_gcode(rig):
         if wanted not in reported:

@@ -4,22 +4,16 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from .commands_settings import in_range
 from .config import RANGES, SHUTTER_MAX_ENTRIES
 from .gcode import Command
-from .stepmath import MICRO, c_trunc_div
 
 if TYPE_CHECKING:
     from .machine import FirmwareTwin
 
 
 def _m241_check(fw: FirmwareTwin, c: Command, letter: str, lo: int, hi: int) -> bool:
-    if not c.has_value(letter):
-        return True
-    w = c.words[letter]
-    if w.micro % MICRO == 0 and lo <= c_trunc_div(w.micro, MICRO) <= hi:
-        return True
-    fw.println(f"Error:M241 {letter} out of range [{lo}, {hi}]: {w.text}")
-    return False
+    return not c.has_value(letter) or in_range(fw, 241, letter, c, lo, hi, True)
 
 
 def m240(fw: FirmwareTwin, c: Command) -> None:

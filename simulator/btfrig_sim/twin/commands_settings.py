@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 
 
 # ---------------------------------------------------------------------- settings
-def _in_range(fw: FirmwareTwin, code: int, letter: str, c: Command, lo: int, hi: int, integer: bool) -> bool:
+def in_range(fw: FirmwareTwin, code: int, letter: str, c: Command, lo: int, hi: int, integer: bool) -> bool:
     w = c.words[letter]
     whole = not integer or w.micro % MICRO == 0
     v = c_trunc_div(w.micro, MICRO) if integer else w.micro
@@ -40,7 +40,7 @@ def _report_axes(fw: FirmwareTwin, code: int, attr: str, skip_z: bool = False) -
 
 def _set_axes(fw: FirmwareTwin, c: Command, code: int, attr: str, lo: int, hi: int) -> None:
     for letter in AXIS_ORDER:
-        if c.has_value(letter) and not _in_range(fw, code, letter, c, lo, hi, False):
+        if c.has_value(letter) and not in_range(fw, code, letter, c, lo, hi, False):
             return
     for i, letter in enumerate(AXIS_ORDER):
         if c.has_value(letter):
@@ -83,7 +83,7 @@ def m92(fw: FirmwareTwin, c: Command) -> None:
     ratios: dict[int, StepRatio] = {}
     for i, letter in enumerate(AXIS_ORDER):
         if c.has_value(letter):
-            if not _in_range(fw, 92, letter, c, *RANGES["steps_per_degree_micro"], False):
+            if not in_range(fw, 92, letter, c, *RANGES["steps_per_degree_micro"], False):
                 return
             r = StepRatio.from_micro(c.micro(letter))
             if r is None:
@@ -101,7 +101,7 @@ def m350(fw: FirmwareTwin, c: Command) -> None:
     if not _any_axis(c):
         return _report_m350(fw)
     for letter in AXIS_ORDER:
-        if c.has_value(letter) and not _in_range(fw, 350, letter, c, *RANGES["microsteps"], True):
+        if c.has_value(letter) and not in_range(fw, 350, letter, c, *RANGES["microsteps"], True):
             return
     fw.wait_motion()
     mask = 0
@@ -134,7 +134,7 @@ def m730(fw: FirmwareTwin, c: Command) -> None:
     if not setting:
         return _report_m730(fw, axis)
     for letter, key in (("S", "full_steps_per_rev"), ("T", "gear_teeth"), ("P", "gear_teeth")):
-        if c.has_value(letter) and not _in_range(fw, 730, letter, c, *RANGES[key], True):
+        if c.has_value(letter) and not in_range(fw, 730, letter, c, *RANGES[key], True):
             return
     fw.wait_motion()
     a = fw.settings.axes[axis]
@@ -238,6 +238,19 @@ def m503(fw: FirmwareTwin, c: Command) -> None:
     fw.println(f"echo:M241 C{s.carrier_hz} R{s.frames} G{s.gap_ms} N{s.count}")
     for i in range(s.count):
         fw.println(f"echo:M241 I{i} D{s.durations_us[i]}")
+    _report_rig(fw)
+
+
+def _report_rig(fw: FirmwareTwin) -> None:
+    """What the build fixed at compile time: for the twin, the rig it was made for."""
+    parts = []
+    for i, letter in enumerate(AXIS_ORDER):
+        joint = fw.model.rig.joints[fw.model.axes[i].joint]
+        part = f"{letter} I{int(joint.invert_direction)} H{fw.home_dir[i] if fw.has_endstop[i] else 0}"
+        if fw.has_endstop[i]:
+            part += f" L{int(joint.endstop.active_low)}"
+        parts.append(part)
+    fw.println(f"echo:; rig {fw.model.rig.name}: " + " ".join(parts))
 
 
 HANDLERS = {
