@@ -65,9 +65,10 @@ def test_steps_are_the_truth_of_every_capture(rig, pre_scan):
     deg = joint_steps.steps_to_degrees(rig, steps)
     assert np.array_equal(deg, np.array([[c.joint_deg[n] for n in JOINT_NAMES] for c in pre_scan.captures]))
     for col, name in enumerate(JOINT_NAMES):
-        lo, hi = rig.joints[name].target_steps()  # inside travel, with backlash room below
+        lo, hi = joint_steps.target_steps(rig.joints[name])  # inside travel, with backlash room below
         assert steps[:, col].min() >= lo and steps[:, col].max() <= hi
-        assert all(rig.joints[name].steps_within_travel(int(s)) for s in steps[:, col])
+        t_lo, t_hi = joint_steps.travel_steps(rig.joints[name])
+        assert t_lo <= steps[:, col].min() - joint_steps.overshoot_steps(rig.joints[name]) and steps[:, col].max() <= t_hi
     wi, wo = kinematics.forward_many(rig, deg)
     ach = np.array([c.achieved.as_tuple() for c in pre_scan.captures])
     assert np.allclose(kinematics.angle_between(wi, kinematics.directions(ach[:, 0], ach[:, 1])), 0, atol=1e-9)
@@ -110,6 +111,40 @@ def test_plan_file_round_trip(tmp_path, pre_scan):
     assert isinstance(again.captures[0].steps["S4"], int)
 
 
+def test_a_plan_carries_its_own_identity(tmp_path, pre_scan, rig):
+    assert pre_scan.plan_sha256 == pre_scan.content_sha256() and len(pre_scan.plan_sha256) == 64
+    path = tmp_path / "plan.yaml"
+    save_plan(pre_scan, path)
+    assert json.loads(path.read_text())["plan_sha256"] == pre_scan.plan_sha256
+    # Content, not bytes: the same plan as block YAML with its keys reordered has the same identity.
+    block = tmp_path / "block.yaml"
+    block.write_text(yaml.safe_dump(json.loads(path.read_text()), sort_keys=True))
+    assert load_plan(block).plan_sha256 == pre_scan.plan_sha256
+    # Another plan (another policy) is another identity.
+    assert build_plan(rig, "azari22:azari22", "skip").plan_sha256 != pre_scan.plan_sha256
+
+
+def test_a_plan_changed_after_planning_is_refused_naming_file_key_and_line(tmp_path, pre_scan):
+    path = tmp_path / "plan.yaml"
+    save_plan(pre_scan, path)
+    text = path.read_text()
+    s4 = pre_scan.captures[0].steps["S4"]
+    edited = text.replace(f'"S4": {s4}}}', f'"S4": {s4 + 1}}}', 1)  # one microstep on one capture
+    assert edited != text
+    path.write_text(edited)
+    with pytest.raises(ConfigError) as err:
+        load_plan(path)
+    line = text[: text.index('"plan_sha256"')].count("\n") + 1
+    msg = str(err.value)
+    assert msg.startswith(f"{path}:{line}: plan_sha256: {pre_scan.plan_sha256[:12]}... does not match")
+    assert "changed after planning" in msg and "\n" not in msg
+    without = json.loads(text)
+    del without["plan_sha256"]
+    path.write_text(json.dumps(without))
+    with pytest.raises(ConfigError, match=rf"^{path}: plan_sha256: missing key"):
+        load_plan(path)
+
+
 def test_plan_knows_its_rig(rig_path, tmp_path, pre_scan):
     pre_scan.check_rig(load_rig(rig_path))
     other = tmp_path / "other.yaml"
@@ -143,7 +178,7 @@ def test_unreachable_pairs_are_listed_with_reasons(rig_path, tmp_path):
 
 
 def test_near_pairs_are_shifted_or_skipped_not_lost(rig, tmp_path):
-    # 10.1° apart: clear of the lens (10°) but below the arm's lowest target (10.2°).
+    # 10.1° apart: clear of the lens (10°) but below the arm's lowest target (10.2° and a bit).
     views = tmp_path / "views.yaml"
     views.write_text("name: near\ndirections:\n  - {theta: 40, phi: 0}\n")
     lights = tmp_path / "lights.yaml"
@@ -151,7 +186,7 @@ def test_near_pairs_are_shifted_or_skipped_not_lost(rig, tmp_path):
     shifted = build_plan(rig, f"{lights}:{views}", "shift")
     assert [c.action for c in sorted(shifted.captures, key=lambda c: c.light_index)] == ["shifted", "none"]
     moved = next(c for c in shifted.captures if c.action == "shifted")
-    assert moved.target.phi_i == pytest.approx(0.0) and moved.target.theta_i == pytest.approx(40 + 10.2009375)
+    assert moved.target.phi_i == pytest.approx(0.0) and moved.target.theta_i == pytest.approx(40 + 1210 * 27 / 3200)  # S4's first target step
     skipped = build_plan(rig, f"{lights}:{views}", "skip")
     assert [(d.reason, d.light_index) for d in skipped.skipped] == [("too_close_to_lens", 0)]
     assert not shifted.unreachable and not skipped.unreachable
