@@ -51,13 +51,16 @@ def test_backlash_makes_downward_moves_overshoot_and_return(model):
     v0 = 100 / S4_STEPS_PER_DEG
     up = model.move_time(np.array([0, 0, 0, 10.0]))
     down = model.move_time(np.array([0, 0, 0, -10.0]))
-    b = math.floor(0.20 * S4_STEPS_PER_DEG) / S4_STEPS_PER_DEG  # S4's backlash, in whole steps (23)
+    b = math.ceil(0.20 * S4_STEPS_PER_DEG) / S4_STEPS_PER_DEG  # S4's backlash, rounded up to whole steps (24)
     expected_down = (trapezoid_time(np.array(10 + b), 15.0, 30.0, v0) + trapezoid_time(np.array(b), 15.0, 30.0, v0)
                      + 0.5)
     assert down == pytest.approx(expected_down)
     assert down > up
-    # S1's 0.10° is less than one of its steps (0.1125°): the G-code cannot overshoot by it
-    assert model.move_time(np.array([-10.0, 0, 0, 0])) == model.move_time(np.array([10.0, 0, 0, 0]))
+    # S1's 0.10° rounds up to one whole microstep (0.1125°), its own block
+    v0_s1 = 100 / S1_STEPS_PER_DEG
+    b1 = 1 / S1_STEPS_PER_DEG
+    assert model.move_time(np.array([-10.0, 0, 0, 0])) == pytest.approx(
+        trapezoid_time(np.array(10 + b1), 40.0, 80.0, v0_s1) + trapezoid_time(np.array(b1), 40.0, 80.0, v0_s1) + 0.5)
 
 
 def test_single_move_pricing_agrees_with_the_vectorised_model(model):

@@ -48,14 +48,15 @@ class CameraWorker:
     card has written it, or as soon as it is rendered if that comes later.
     """
 
-    def __init__(self, rig: Rig, model: RigModel, out_dir: Path, emit: Callable[[dict], None]) -> None:
+    def __init__(self, rig: Rig, model: RigModel, out_dir: Path, emit: Callable[[dict], None], *,
+                 downscale: int = 4) -> None:
         from btfrig_sim.camera import SyntheticCamera  # heavy: only when a camera is asked for
 
         try:
             out_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:  # say which folder, not a traceback
             raise BtfrigError(f"camera folder {out_dir}: cannot create it: {exc.strerror or exc}") from None
-        self.camera = SyntheticCamera(rig, out_dir, seed=0)
+        self.camera = SyntheticCamera(rig, out_dir, seed=0, downscale=downscale)
         self.model = model
         self.light_on = False
         self.scene = Scene()
@@ -159,11 +160,12 @@ class SimServer:
     """
 
     def __init__(self, *, firmware: Path | None, rig_path: Path | None, camera_dir: Path | None,
-                 realtime: bool = False, speed: float = 1.0, emit: Callable[[dict], None]) -> None:
+                 realtime: bool = False, speed: float = 1.0, camera_downscale: int = 4,
+                 emit: Callable[[dict], None]) -> None:
         rig = load_rig(rig_path)
         self.model = rig_model(rig)
         self._emit = emit
-        self.camera = CameraWorker(rig, self.model, camera_dir, emit) if camera_dir else None
+        self.camera = CameraWorker(rig, self.model, camera_dir, emit, downscale=camera_downscale) if camera_dir else None
         if firmware is not None:
             from .simavr import SimavrRig
 
@@ -219,8 +221,8 @@ RIG_CONTROL = ("reset", "stall", "endstop", "uart")
 
 
 def serve(*, firmware: Path | None, rig_path: Path | None, camera_dir: Path | None, realtime: bool = False,
-          speed: float = 1.0, out: TextIO = sys.stdout, control_in: TextIO | None = None,
-          stop: threading.Event | None = None) -> int:
+          camera_downscale: int = 4, speed: float = 1.0, out: TextIO = sys.stdout,
+          control_in: TextIO | None = None, stop: threading.Event | None = None) -> int:
     """`btfrig sim serve`: `serial: PATH` first, then one JSON line per event; control
     commands are read from `control_in` one per line (its end stops nothing)."""
     lock = threading.Lock()
@@ -237,7 +239,7 @@ def serve(*, firmware: Path | None, rig_path: Path | None, camera_dir: Path | No
                 print(json.dumps(ev), file=out, flush=True)
 
     server = SimServer(firmware=firmware, rig_path=rig_path, camera_dir=camera_dir, realtime=realtime,
-                       speed=speed, emit=emit)
+                       speed=speed, camera_downscale=camera_downscale, emit=emit)
     with lock:
         print(f"serial: {server.path}", file=out, flush=True)
         for ev in pending:

@@ -13,8 +13,9 @@ estimate is what the board's clock will say:
   `MIN_STEP_RATE` (firmware/facts.yaml). Ignoring that made plans ~2 % slow.
 - Axes with backlash approach every target from the same side, from below (the last
   motion is positive): a move that ends going negative overshoots by `backlash_deg`
-  (in whole steps, rounded down, as the G-code does) and comes back up. That costs a longer first leg plus a second, short leg (the
-  return of every overshooting axis, again one block).
+  (rounded up to whole microsteps: `joint_steps.overshoot_steps`) and comes back up.
+  That costs a longer first leg plus a second, short leg (the return of every
+  overshooting axis, again one block).
 - After the move the rig waits `timing.settle_s` for vibration to die down.
 
 What it leaves out: the firmware's integer rounding of the ramp (a step or two) and the
@@ -29,12 +30,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from fractions import Fraction
 from functools import cached_property
 
 import numpy as np
 
 from btfrig import firmware_facts as facts
+from btfrig.planning import joint_steps
 from btfrig.rig import JOINT_NAMES, Rig
 
 
@@ -64,7 +65,7 @@ class MoveModel:
 
     speed: np.ndarray
     accel: np.ndarray
-    backlash: np.ndarray
+    overshoot: np.ndarray  # degrees a downward move first goes below its target (joint_steps.overshoot_steps)
     settle_s: float
     steps_per_degree: np.ndarray
 
@@ -74,9 +75,7 @@ class MoveModel:
         return cls(
             speed=np.array([x.max_speed_deg_s for x in j]),
             accel=np.array([x.max_accel_deg_s2 for x in j]),
-            # the overshoot the G-code makes: whole steps, at most backlash_deg (plan_gcode)
-            backlash=np.array([math.floor(Fraction(str(x.backlash_deg)) * x.steps_per_degree) / float(x.steps_per_degree)
-                               for x in j]),
+            overshoot=np.array([joint_steps.overshoot_steps(x) / float(x.steps_per_degree) for x in j]),
             settle_s=rig.timing.settle_s,
             steps_per_degree=np.array([float(x.steps_per_degree) for x in j]),
         )
@@ -101,15 +100,15 @@ class MoveModel:
     @cached_property
     def _return_times(self) -> np.ndarray:
         """The backlash return block's time for each set of overshooting axes (bit i: S(i+1))."""
-        masks = np.array([[(m >> i) & 1 for i in range(len(self.backlash))] for m in range(1 << len(self.backlash))], bool)
-        return self.block_time(np.where(masks, self.backlash, 0.0))
+        masks = np.array([[(m >> i) & 1 for i in range(len(self.overshoot))] for m in range(1 << len(self.overshoot))], bool)
+        return self.block_time(np.where(masks, self.overshoot, 0.0))
 
     def travel_time(self, delta: np.ndarray) -> np.ndarray:
         """Motion time (s, no settle) of moves by `delta` degrees (..., 4)."""
         delta = np.asarray(delta, float)
-        going_down = (delta < 0) & (self.backlash > 0)
-        first_leg = np.where(going_down, delta - self.backlash, delta)
-        which = going_down @ (1 << np.arange(len(self.backlash)))
+        going_down = (delta < 0) & (self.overshoot > 0)
+        first_leg = np.where(going_down, delta - self.overshoot, delta)
+        which = going_down @ (1 << np.arange(len(self.overshoot)))
         return self.block_time(first_leg) + self._return_times[which]
 
     def move_time(self, delta: np.ndarray) -> np.ndarray:
@@ -123,7 +122,7 @@ class MoveModel:
 
     @cached_property
     def _axes(self) -> list[tuple[float, float, float, float]]:
-        return list(zip(self.speed.tolist(), self.accel.tolist(), self.backlash.tolist(),
+        return list(zip(self.speed.tolist(), self.accel.tolist(), self.overshoot.tolist(),
                         self.steps_per_degree.tolist()))
 
     def _block_one(self, d: Sequence[float]) -> float:
