@@ -10,12 +10,12 @@ from btfrig.link.riglink import RigLink
 
 
 def quick_rig(rig_path: Path, out_dir: Path, *, speed_factor: float = 4.0, accel_factor: float = 16.0,
-              settle_s: float = 0.05, exposure_s: float | None = None, write_s: float | None = None) -> Path:
-    """The default rig with faster joints and a short settle (and, if given, exposure and
-    card write time),
-    so firmware-in-the-loop runs cover a whole plan in little simulated time. Everything
-    else (gears, limits, switches) stays as it is, so the step targets are those of the
-    real rig."""
+              settle_s: float = 0.05, exposure_s: float | None = None, write_s: float | None = 0.2) -> Path:
+    """The default rig with faster joints, a short settle, a fast card (`write_s`, so the
+    camera's buffer never paces the quicker captures; None keeps the rig's 1.5 s) and, if
+    given, another exposure, so firmware-in-the-loop runs cover a whole plan in little
+    simulated time. Everything else (gears, limits, switches) stays as it is, so the step
+    targets are those of the real rig."""
     data = yaml.safe_load(rig_path.read_text())
     data["name"] = data["name"] + "-quick"
     for joint in data["joints"].values():

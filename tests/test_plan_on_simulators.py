@@ -24,7 +24,7 @@ from tests.simrun import quick_rig, run_lines
 @pytest.fixture(scope="module")
 def planned(rig_path: Path, tmp_path_factory: pytest.TempPathFactory):
     out = tmp_path_factory.mktemp("plan")
-    rig_file = quick_rig(rig_path, out, exposure_s=0.1, write_s=0.2)
+    rig_file = quick_rig(rig_path, out, exposure_s=0.1)
     plan_file = out / "plan.yaml"
     done = subprocess.run([sys.executable, "-m", "btfrig.cli", "plan", "--scheme", "filipA:filipA",
                            "--rig", str(rig_file), "--out", str(plan_file), "--json"],
