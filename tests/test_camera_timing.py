@@ -20,16 +20,20 @@ from btfrig.rig import load_rig
 from btfrig.link.riglink import RigLink
 from btfrig_sim.camera import SyntheticCamera, read_capture_info
 
-WRITE_S = 3.0  # long enough that the buffer is still full 1.7 simulated s after frame 1
+# Long enough that the host's latency between lines (simavr's clock runs on meanwhile,
+# more so on a loaded machine) cannot change what happens: a second trigger is still
+# inside the exposure, and the buffer is still full when the fourth comes.
+EXPOSURE_S = 1.0
+WRITE_S = 4.0
 BUFFER = 2
 
 
 def small_buffer_rig(tmp_path: Path, rig_path: Path) -> Path:
     text = rig_path.read_text()
-    assert "buffer_frames: 15" in text and "write_s: 1.5" in text
+    assert "buffer_frames: 15" in text and "write_s: 1.5" in text and "exposure_s: 0.5" in text
     out = tmp_path / "rig.yaml"
     out.write_text(text.replace("buffer_frames: 15", f"buffer_frames: {BUFFER}")
-                   .replace("write_s: 1.5", f"write_s: {WRITE_S}"))
+                   .replace("write_s: 1.5", f"write_s: {WRITE_S}").replace("exposure_s: 0.5", f"exposure_s: {EXPOSURE_S}"))
     return out
 
 
@@ -56,9 +60,10 @@ def test_exposure_blur_busy_buffer_and_card_writes(side: str, tmp_path: Path, ri
             for line in ("M355 S1",
                          "M240",          # frame 1 ...
                          "G1 Y-10",       # ... during which the sample turns: blurred
+                         f"G4 P{EXPOSURE_S * 1000:.0f}",  # (G4 does not wait for the move)
                          "M240",          # frame 2 (the buffer holds 1 of 2)
                          "M240",          # 0.14 s later: frame 2's shutter is still open
-                         "G4 P600",
+                         f"G4 P{EXPOSURE_S * 1000 + 100:.0f}",
                          "M240",          # frames 1 and 2 wait for the card: the buffer is full
                          f"G4 P{WRITE_S * 1000:.0f}",  # frame 1 reaches the card
                          "M240",          # frame 3
@@ -100,7 +105,9 @@ def test_exposure_blur_busy_buffer_and_card_writes(side: str, tmp_path: Path, ri
     assert meta[0]["moved"] and meta[0]["joint_range_deg"]["S2"] > 1.0 and meta[0]["blur_deg"] > 1.0
     assert meta[0]["joint_range_deg"]["S1"] == 0 and meta[0]["steps_during"]["Y"] > 0
     assert not meta[1]["moved"] and meta[1]["blur_deg"] == 0 and not meta[2]["moved"]
-    assert meta[0]["joint_deg"]["S2"] > meta[0]["joint_deg_end"]["S2"] >= -10.0  # turning towards -10
+    # the whole turn, 0 to -10 degrees (-89 steps), happened while the shutter was open
+    assert meta[0]["joint_deg"]["S2"] == 0 and meta[0]["joint_deg_end"]["S2"] == pytest.approx(-10, abs=0.06)
+    assert meta[0]["joint_range_deg"]["S2"] == pytest.approx(10, abs=0.06)
 
 
 def test_a_frame_taken_while_the_sample_turns_is_blurred(tmp_path: Path, rig_path: Path) -> None:
