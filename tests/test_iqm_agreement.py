@@ -26,16 +26,16 @@ def test_vdp_shares_rank_the_pairs_as_hdrvdp3_does(vdp_rows):
 
 def test_vdp_shares_match_hdrvdp3(vdp_rows):
     summary = vdp_summary(vdp_rows)
-    # issue 13 asks for a mean |difference| <= 0.05 (it was 0.32); reached: 0.073
-    assert summary["mean_abs_p75"] <= 0.08, summary
+    # issue 13 asks for a mean |difference| <= 0.05 (it was 0.32); reached: 0.070
+    assert summary["mean_abs_p75"] <= 0.075, summary
     identical = next(row for row in vdp_rows if row.distortion == "identical")
     assert identical.ours_p75 == 0.0 and identical.ours_mean == 0.0
 
 
 def test_vdp_maps_correlate_with_hdrvdp3(vdp_rows):
     summary = vdp_summary(vdp_rows)
-    # issue 13 asks for a median r >= 0.7 (it was 0.26); reached: 0.66
-    assert summary["median_map_r"] >= 0.65, summary
+    # issue 13 asks for a median r >= 0.7 (it was 0.26); reached: 0.67
+    assert summary["median_map_r"] >= 0.66, summary
     local = [row for row in vdp_rows if row.mass_inside is not None]
     assert len(local) == 3
     for row in local:  # the three single-square distortions: the map's mass is in the square

@@ -21,6 +21,7 @@ is shared; all see the same load). Rerun:
 
 from __future__ import annotations
 
+import os
 import time
 
 import cv2
@@ -118,6 +119,7 @@ def test_bench_iqm_vdp():
     t_vdp, t_csf, t_ssim, t_daly = best["vdp"], best["csf"], best["ssim"], best["daly"]
     t_vab, t_vab_auto = best["vabiqm"], best["vabiqm_auto"]
     t_sal, t_spectral, t_fine = best["saliency"], best["spectral"], best["fine"]
+    load = os.getloadavg()[0]  # the machine is shared: the same-run ratios are what carries over
 
     # VABIQM pools over the selected pixels; its per-pixel visibility S is the full image's
     mismatch = np.abs(vab.visibility_map[quarter] - full.visibility_map[quarter]) / full.visibility_map[quarter].max()
@@ -127,7 +129,8 @@ def test_bench_iqm_vdp():
 
 A 1920×1080 8-bit RGB textured image against its JPEG (quality 90), default viewing
 conditions (24-inch 1920×1080 display at 0.7 m, {ppd:.1f} px/degree); best of five
-rounds, each measure once per round in turn.
+rounds, each measure once per round in turn. Load average (1 min) at the end of the run:
+{load:.1f} on {os.cpu_count()} cores; under load every time grows, so read the same-run ratios.
 
 | measure | time | compared with | its time | ratio | target |
 |---|---|---|---|---|---|

@@ -68,14 +68,25 @@ class HdrVdpParameters:
         Gains of self-masking (same band and orientation) and cross-orientation masking.
     beta : float
         Slope of the psychometric function; bands are pooled with D^(beta / p).
+    csf_correction_cpd, csf_correction : tuple of float
+        Factors on the CSF at these nominal band frequencies (our Barten CSF is not
+        HDR-VDP's fitted one; the factors were fitted with the other parameters).
     """
+
+    def correction(self, frequency_cpd: float) -> float:
+        """The CSF correction at a band's nominal frequency."""
+        return float(np.interp(math.log2(frequency_cpd), np.log2(self.csf_correction_cpd), self.csf_correction))
 
     sensitivity: float = 0.0407
     mask_p: float = 2.2
     mask_q: float = 1.874
-    mask_self: float = 8.19
-    mask_xo: float = 3.76
+    mask_self: float = 8.44
+    mask_xo: float = 3.95
     beta: float = 3.5
+    # A correction of Barten's CSF towards HDR-VDP-3's, per nominal band frequency in
+    # cycles/degree (interpolated in log frequency, held beyond the ends).
+    csf_correction_cpd: tuple[float, ...] = (0.7, 1.4, 2.8, 5.6, 11.2, 22.4)
+    csf_correction: tuple[float, ...] = (0.909, 0.654, 1.064, 1.586, 0.974, 0.931)
 
 
 def optical_mtf(frequency_cpd: np.ndarray) -> np.ndarray:
@@ -114,6 +125,7 @@ class ScaleBands:
 
     scale: int
     step: int
+    frequency: float  # nominal, cycles/degree
     refs: tuple[np.ndarray, ...]  # one per orientation (one for the high and base bands)
     tests: tuple[np.ndarray, ...]
     weight: np.ndarray  # CSF(nominal frequency, local adaptation) / MTF(nominal frequency)
@@ -166,34 +178,39 @@ def band_signals(ref_lum: np.ndarray, test_lum: np.ndarray, *, ppd: float, level
             weight = cv2.resize(weight, (shape[1], shape[0]),
                                 interpolation=cv2.INTER_AREA if smaller else cv2.INTER_LINEAR)
         pairs = [bank.band_pair(crop, band, padded) for band in group]
-        out.append(ScaleBands(scale, step, tuple(r for r, _ in pairs), tuple(t for _, t in pairs), weight))
+        out.append(ScaleBands(scale, step, float(frequency), tuple(r for r, _ in pairs), tuple(t for _, t in pairs),
+                              weight))
     return out, border
 
 
 def pooled_bands(scales: list[ScaleBands], border: int, height: int, width: int,
                  params: HdrVdpParameters) -> np.ndarray:
     """Stages 5-6 up to the per-pixel map S: masking, then D^(beta/p) summed over the bands."""
-    p, q = np.float32(params.mask_p), np.float32(params.mask_q)
-    pool_exponent = np.float32(params.beta / params.mask_p)
+    p, q = float(params.mask_p), float(params.mask_q)
+    pool_exponent = float(params.beta / params.mask_p)
+    # maskers: the smaller of the two band magnitudes, over 3x3 samples, to the power q
+    maskers = [[cv2.pow(cv2.blur(cv2.min(np.abs(r), np.abs(t)), (3, 3), borderType=cv2.BORDER_REFLECT), q)
+                for r, t in zip(bands.refs, bands.tests)] for bands in scales]
+    sums = [group[0] if len(group) == 1 else sum(group) for group in maskers]
     total = np.zeros((height, width), np.float32)
-    for bands in scales:
+    for index, bands in enumerate(scales):
         # In threshold units (divided by the noise N = 1 / (gain * nCSF)):
-        # D = |dB|^p w^p / sqrt(1 + ((k_self m^q + k_xo m_xo^q) w^p)^2), m on the raw band scale.
-        weight_p = cv2.pow(bands.weight * np.float32(params.sensitivity), float(p))
-        maskers = [cv2.pow(cv2.blur(cv2.min(np.abs(r), np.abs(t)), (3, 3), borderType=cv2.BORDER_REFLECT), float(q))
-                   for r, t in zip(bands.refs, bands.tests)]
-        all_maskers = maskers[0] if len(maskers) == 1 else sum(maskers)
+        # D = |dB|^p w^p / sqrt(1 + ((k_self m^q + k_xo m_xo^q) w^p)^2), m on the raw band
+        # scale. (Masking across neighbouring scales, HDR-VDP-2's k_xn, did not bring the
+        # maps closer to HDR-VDP-3's on the reference set, so it is left out.)
+        gain = params.sensitivity * params.correction(bands.frequency)
+        weight_p = cv2.pow(bands.weight * np.float32(gain), p)
         band_sum = np.zeros(bands.weight.shape, np.float32)
-        for r, t, own in zip(bands.refs, bands.tests, maskers):
+        for r, t, own in zip(bands.refs, bands.tests, maskers[index]):
             mask = np.float32(params.mask_self) * own
-            if len(maskers) > 1:
-                mask += np.float32(params.mask_xo) * (all_maskers - own)
+            if len(maskers[index]) > 1:
+                mask += np.float32(params.mask_xo) * (sums[index] - own)
             mask *= weight_p
             floor = float(ROUNDING_FLOOR * max(float(np.abs(r).max()), float(np.abs(t).max())))
             difference = cv2.threshold(cv2.absdiff(t, r), floor, 0.0, cv2.THRESH_TOZERO)[1]
-            d = cv2.multiply(cv2.pow(difference, float(p)), weight_p)
+            d = cv2.multiply(cv2.pow(difference, p), weight_p)
             d = cv2.divide(d, cv2.sqrt(cv2.multiply(mask, mask) + np.float32(1.0)))
-            band_sum += cv2.pow(d, float(pool_exponent))
+            band_sum += cv2.pow(d, pool_exponent)
         total += _to_image(band_sum, bands.step, border, height, width)
     return total
 

@@ -222,7 +222,11 @@ def _maps(array: np.ndarray, data_range, normalization: str, weights) -> Salienc
     normalize = _NORMALIZERS[normalization]
     scale = data_range_for(array, data_range)
     intensity, rg, by = _planes(array, scale)
-    intensity_pyr = _pyramid(intensity)
+    if rg is None:
+        intensity_pyr = _pyramid(intensity)
+    else:  # the three features through one 3-channel pyramid
+        stacked = _pyramid(cv2.merge([intensity, rg, by]))
+        intensity_pyr, rg_pyr, by_pyr = ([np.ascontiguousarray(level[:, :, k]) for level in stacked] for k in range(3))
     map_shape = intensity_pyr[MAP_LEVEL - 1].shape
     cell = (array.shape[0] / map_shape[0], array.shape[1] / map_shape[1])
     if all(plane is None or float(plane.max()) - float(plane.min()) <= FEATURE_FLOOR for plane in (intensity, rg, by)):
@@ -233,7 +237,7 @@ def _maps(array: np.ndarray, data_range, normalization: str, weights) -> Salienc
 
     pyramids = {"intensity": [intensity_pyr]}
     if rg is not None:
-        pyramids["colour"] = [_pyramid(rg), _pyramid(by)]
+        pyramids["colour"] = [rg_pyr, by_pyr]
     pyramids["orientation"] = [_gabor_pyramid(intensity_pyr, theta) for theta in ORIENTATIONS_DEG]
     # Every centre-surround map of every pyramid, normalised together as one stack;
     # then each pyramid's 6 maps summed, and those sums normalised again.
@@ -296,31 +300,35 @@ def _planes(array: np.ndarray, scale: float):
     return intensity, rg, by
 
 
-def _filter_preserving_energy(image: np.ndarray, kernel_y: np.ndarray, kernel_x: np.ndarray) -> np.ndarray:
-    """Separable convolution with zero padding, renormalised where the kernel leaves the image.
+def _inside_share(length: int, kernel: np.ndarray) -> np.ndarray:
+    """Per sample along one axis: the kernel's weight that falls inside, over its total."""
+    inside = cv2.filter2D(np.ones((length, 1), np.float32), cv2.CV_32F, kernel.reshape(-1, 1),
+                          borderType=cv2.BORDER_CONSTANT)[:, 0]
+    return inside / np.float32(kernel.sum())
 
-    Each output sample is divided by the share of the kernel's weight that fell inside
-    the image (the toolbox's sepConv2PreserveEnergy). Kernels are given in convolution
-    order (they are flipped for OpenCV's correlation).
+
+def _reduce(image: np.ndarray) -> np.ndarray:
+    """One pyramid step: the 7-tap filter, energy-preserving at the borders, every other sample.
+
+    The horizontal pass runs on the full image and its odd columns are dropped before the
+    vertical pass, which runs on half the columns. (H, W) or (H, W, C) float32.
     """
-    ky, kx = kernel_y[::-1].astype(np.float32), kernel_x[::-1].astype(np.float32)
-    out = cv2.sepFilter2D(image, cv2.CV_32F, kx, ky, borderType=cv2.BORDER_CONSTANT)
-    height, width = image.shape
-    inside_y = cv2.filter2D(np.ones((height, 1), np.float32), cv2.CV_32F, ky.reshape(-1, 1),
-                            borderType=cv2.BORDER_CONSTANT)
-    inside_x = cv2.filter2D(np.ones((1, width), np.float32), cv2.CV_32F, kx.reshape(1, -1),
-                            borderType=cv2.BORDER_CONSTANT)
-    out *= (np.float32(ky.sum()) / inside_y)
-    out *= (np.float32(kx.sum()) / inside_x)
-    return out
+    kernel = PYRAMID_FILTER[::-1].copy()  # convolution order -> OpenCV's correlation
+    height, width = image.shape[:2]
+    across = cv2.filter2D(image, cv2.CV_32F, kernel.reshape(1, -1), borderType=cv2.BORDER_CONSTANT)[:, ::2]
+    across = np.ascontiguousarray(across)
+    down = cv2.filter2D(across, cv2.CV_32F, kernel.reshape(-1, 1), borderType=cv2.BORDER_CONSTANT)[::2]
+    share = np.outer(_inside_share(height, kernel)[::2], _inside_share(width, kernel)[::2])
+    if down.ndim == 3:
+        share = share[:, :, None]
+    return np.ascontiguousarray(down / share)
 
 
 def _pyramid(image: np.ndarray) -> list[np.ndarray]:
-    """Dyadic pyramid, levels 1..9 (list index = level - 1)."""
+    """Dyadic pyramid, levels 1..9 (list index = level - 1); channels, if any, are split last."""
     levels = [image]
     for _ in range(TOP_LEVEL - 1):
-        smooth = _filter_preserving_energy(levels[-1], PYRAMID_FILTER, PYRAMID_FILTER)
-        levels.append(np.ascontiguousarray(smooth[::2, ::2]))
+        levels.append(_reduce(levels[-1]))
     return levels
 
 
@@ -428,21 +436,24 @@ def _smoothing_matrix(length: int, kernel: np.ndarray) -> np.ndarray:
     return (matrix * (kernel.sum() / matrix.sum(axis=1, keepdims=True))).astype(np.float32)
 
 
-def _dog_matrices(shape: tuple[int, int]) -> tuple[np.ndarray, ...]:
-    """Row and column matrices of the excitation and inhibition Gaussians for `shape` maps."""
+def _dog_operators(shape: tuple[int, int]) -> tuple[np.ndarray, ...]:
+    """For `shape` maps: the excitation kernel and its inside shares per row and column,
+    and the inhibition as row and column matrices (energy-preserving at the borders)."""
     if shape not in _DOG_CACHE:
         size = max(shape)
         max_half = max(0, min(shape) // 2 - 1)
-        matrices = []
+        kernels = []
         for width, gain in ((EXCITATION_WIDTH, EXCITATION_GAIN), (INHIBITION_WIDTH, INHIBITION_GAIN)):
             sigma = size * width
             half = int(np.floor(sigma * np.sqrt(-2.0 * np.log(0.01))))  # down to 1 % of the peak
             if max_half > 0:
                 half = min(half, max_half)
             offsets = np.arange(-half, half + 1, dtype=np.float64)
-            kernel = gain / (sigma * np.sqrt(2 * np.pi)) * np.exp(-offsets ** 2 / (2 * sigma ** 2))
-            matrices += [_smoothing_matrix(shape[0], kernel), np.ascontiguousarray(_smoothing_matrix(shape[1], kernel).T)]
-        _DOG_CACHE[shape] = tuple(matrices)
+            kernels.append(gain / (sigma * np.sqrt(2 * np.pi)) * np.exp(-offsets ** 2 / (2 * sigma ** 2)))
+        excitation = kernels[0].astype(np.float32)
+        _DOG_CACHE[shape] = (excitation, _inside_share(shape[0], excitation), _inside_share(shape[1], excitation),
+                             _smoothing_matrix(shape[0], kernels[1]),
+                             np.ascontiguousarray(_smoothing_matrix(shape[1], kernels[1]).T))
     return _DOG_CACHE[shape]
 
 
@@ -457,13 +468,26 @@ def _smooth(stack: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray
     return down.reshape(height, count, width).transpose(1, 0, 2)
 
 
+def _excite(stack: np.ndarray, kernel: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """The narrow excitation Gaussian on every map: one OpenCV call on the maps stacked with zero gaps."""
+    count, height, width = stack.shape
+    gap = kernel.size // 2
+    tiled = np.zeros((count, height + gap, width), np.float32)
+    tiled[:, :height] = stack
+    out = cv2.sepFilter2D(tiled.reshape(count * (height + gap), width), cv2.CV_32F, kernel, kernel,
+                          borderType=cv2.BORDER_CONSTANT)
+    out = out.reshape(count, height + gap, width)[:, :height]
+    return out / (rows[None, :, None] * cols[None, None, :])
+
+
 def _normalize_iterative(stack: np.ndarray, span: tuple[float, float] | None) -> np.ndarray:
     """Itti and Koch (2000) N(.) on a stack of maps: self-excitation, wide and global inhibition."""
     current = _rescale(stack, span).astype(np.float32)
-    ex_rows, ex_cols, inh_rows, inh_cols = _dog_matrices(current.shape[1:])
+    height, width = current.shape[1:]
+    excitation, ex_rows, ex_cols, inh_rows, inh_cols = _dog_operators((height, width))
     for _ in range(ITERATIONS):
         top = current.max(axis=(1, 2), keepdims=True)
-        current = current + _smooth(current, ex_rows, ex_cols) - _smooth(current, inh_rows, inh_cols)
+        current = current + _excite(current, excitation, ex_rows, ex_cols) - _smooth(current, inh_rows, inh_cols)
         current -= np.float32(GLOBAL_INHIBITION) * top
         np.maximum(current, np.float32(0.0), out=current)
     return current

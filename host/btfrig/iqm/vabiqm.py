@@ -28,16 +28,17 @@ import numpy as np
 
 from btfrig.iqm import bands as bank
 from btfrig.iqm.csf import DEFAULT_FIELD_DEG
-from btfrig.iqm.display import ViewingConditions
+from btfrig.iqm.display import ViewingConditions, viewing_or_default
 from btfrig.iqm.hdrvdp import pooled_probability
 from btfrig.iqm.saliency import MIN_SIDE as SALIENCY_MIN_SIDE
 from btfrig.iqm.saliency import saliency as saliency_map_of
 from btfrig.iqm.vdp import geometric_mean, prepare, probability_map, share_above, visibility_map
 
 # In samples of the coarsest band (32 px at the thesis's 44 px/degree): the margin around
-# each selected region, and the smallest box side the VDP runs on. With 3 samples the mean
-# |P - P_full| on the selected pixels is 0.001 to 0.004 (tests/test_iqm_vabiqm.py).
-MARGIN_SAMPLES = 3
+# each selected region, and the smallest box side the VDP runs on. With 2 samples the
+# per-pixel visibility on the selected pixels differs from the full image's by 0.0004 of
+# its maximum on average (bench pair; tests/test_iqm_vabiqm.py checks < 0.005).
+MARGIN_SAMPLES = 2
 MIN_TILE_SAMPLES = 4
 
 
@@ -109,7 +110,7 @@ def vabiqm(
         A ready location map; skips the saliency step.
     margin : int, optional
         Pixels added around each selected region before the VDP runs on it; default
-        3 x the sampling step of the coarsest band (96 px at the thesis's 44 px/deg).
+        2 x the sampling step of the coarsest band (64 px at the thesis's 44 px/deg).
     normalization : {"iterative", "maxima"}, default "iterative"
         Saliency map normalisation, see `saliency`.
     levels, orientations, beta, masking_slope, sensitivity_scale, field_deg
@@ -139,11 +140,13 @@ def vabiqm(
     >>> bool(result.p75_share > 0.5)
     True
     """
-    ref_lum, test_lum, options = prepare(reference, test, viewing=viewing, levels=levels, orientations=orientations,
-                                         beta=beta, masking_slope=masking_slope, sensitivity_scale=sensitivity_scale,
-                                         field_deg=field_deg, model=model)
-    data_range = viewing.data_range if viewing is not None else None
-    height, width = ref_lum.shape
+    # luminance per box only: the unselected pixels need none
+    ref, tst, options = prepare(reference, test, viewing=viewing, levels=levels, orientations=orientations,
+                                beta=beta, masking_slope=masking_slope, sensitivity_scale=sensitivity_scale,
+                                field_deg=field_deg, model=model, luminance=False)
+    viewing = viewing_or_default(viewing)
+    data_range = viewing.data_range
+    height, width = ref.shape[:2]
     saliency = None
     if location_map is None:
         low, high = _check_range(saliency_range)
@@ -165,12 +168,13 @@ def vabiqm(
     elif not isinstance(margin, (int, np.integer)) or margin < 0:
         raise ValueError(f"margin must be a non-negative integer number of pixels, got {margin!r}")
 
-    adaptation = geometric_mean(ref_lum)
+    adaptation = geometric_mean(viewing.luminance(ref)) if options.model == "daly" else None
     per_pixel = np.zeros((height, width), np.float32)  # S (HDR-VDP) or P (Daly)
     processed = 0
     for (top, left, bottom, right), own in region_boxes(selected, margin=int(margin), min_side=MIN_TILE_SAMPLES * step,
                                                           align=step):
-        ref_tile, test_tile = ref_lum[top:bottom, left:right], test_lum[top:bottom, left:right]
+        ref_tile = viewing.luminance(np.ascontiguousarray(ref[top:bottom, left:right]))
+        test_tile = viewing.luminance(np.ascontiguousarray(tst[top:bottom, left:right]))
         if options.model == "hdrvdp":
             tile = visibility_map(ref_tile, test_tile, options)
         else:

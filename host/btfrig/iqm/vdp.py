@@ -30,6 +30,7 @@ gives P = 0.5 at its peak, on a uniform background.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -95,9 +96,7 @@ class VdpOptions:
     @property
     def hdrvdp_parameters(self) -> hdrvdp.HdrVdpParameters:
         base = hdrvdp.HdrVdpParameters()
-        return hdrvdp.HdrVdpParameters(sensitivity=base.sensitivity * self.sensitivity_scale, mask_p=base.mask_p,
-                                       mask_q=base.mask_q, mask_self=base.mask_self, mask_xo=base.mask_xo,
-                                       beta=self.beta)
+        return dataclasses.replace(base, sensitivity=base.sensitivity * self.sensitivity_scale, beta=self.beta)
 
 
 def default_levels(ppd: float, shape: tuple[int, int]) -> int:
@@ -218,8 +217,9 @@ def visibility_map(ref_lum: np.ndarray, test_lum: np.ndarray, options: VdpOption
 
 
 def prepare(reference, test, *, viewing, levels, orientations, beta, masking_slope, sensitivity_scale,
-            field_deg, model="hdrvdp") -> tuple[np.ndarray, np.ndarray, VdpOptions]:
-    """Check the inputs and options; return both luminance images and the options."""
+            field_deg, model="hdrvdp", luminance=True) -> tuple[np.ndarray, np.ndarray, VdpOptions]:
+    """Check the inputs and options; return both luminance images (or, with
+    ``luminance=False``, the checked display values) and the options."""
     ref, tst = as_pair(reference, test)
     require_min_size(ref, MIN_SIDE, what="the VDP's band decomposition")
     viewing = viewing_or_default(viewing)
@@ -240,12 +240,12 @@ def prepare(reference, test, *, viewing, levels, orientations, beta, masking_slo
     elif min(shape) < 8 * bank.band_step(levels):
         raise ValueError(f"image is {shape[0]}x{shape[1]} pixels; {levels} VDP levels need at least "
                          f"{8 * bank.band_step(levels)} on each side")
-    ref_lum = viewing.luminance(ref)
-    test_lum = viewing.luminance(tst)
     options = VdpOptions(ppd=ppd, levels=levels, orientations=orientations, beta=float(beta),
                          masking_slope=float(masking_slope), sensitivity_scale=float(sensitivity_scale),
                          field_deg=float(field_deg), model=model)
-    return ref_lum, test_lum, options
+    if not luminance:
+        return ref, tst, options
+    return viewing.luminance(ref), viewing.luminance(tst), options
 
 
 def geometric_mean(luminance: np.ndarray) -> float:
