@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
         proc.wait(timeout=30)
 
     last = plan.captures[-1].steps
-    expected = {rig.joints[j].gcode_axis: last[j] for j in last}
+    expected = dict(last)  # the counts come by joint id
     if counts != expected:
         raise SystemExit(f"demo: final step counts {counts} differ from the plan's {expected}")
     raws = sorted(raw_dir.glob("DSC_*.dng"))

@@ -49,7 +49,7 @@ def test_filipA_plan_runs_identically_on_firmware_and_twin(planned, firmware_elf
     with SimavrRig(firmware_elf, rig) as sim:
         fw_counts, fw_motors, fw_shutters = run_plan(sim, rig, plan)
     last = plan.captures[-1].steps
-    expected = {rig.joints[j].gcode_axis: last[j] for j in last}
+    expected = dict(last)  # the counts come by joint id
     assert fw_counts == twin_counts == expected
     assert fw_motors == twin_motors
     assert fw_shutters == twin_shutters == 121

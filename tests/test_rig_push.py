@@ -35,13 +35,12 @@ def other_rig(rig_path: Path, tmp_path_factory: pytest.TempPathFactory):
 
 def push_and_move(port: str, rig) -> tuple[list[str], dict[str, int], dict[str, int]]:
     targets = {"S1": 7.3, "S2": -12.0, "S3": 95.0, "S4": 47.25}
-    want = {rig.joints[j].gcode_axis: rig.joints[j].degrees_to_steps(d) for j, d in targets.items()}
+    want = {j: rig.joints[j].degrees_to_steps(d) for j, d in targets.items()}
     with RigLink(port) as link:
         for line in rig_setup_gcode(rig):
             assert link.send(line).errors == [], line
         report = link.send("M503").lines
-        move = " ".join(rig.joints[j].gcode_axis + degrees_for_steps(want[rig.joints[j].gcode_axis],
-                                                                     rig.joints[j].steps_per_degree)
+        move = " ".join(rig.joints[j].gcode_axis + degrees_for_steps(want[j], rig.joints[j].steps_per_degree)
                         for j in targets)
         assert link.send(f"G1 {move}").errors == []
         link.send("M400")

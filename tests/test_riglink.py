@@ -52,7 +52,7 @@ class ScriptedBoard:
                 line, buf = buf.split(b"\n", 1)
                 if not line.strip():
                     continue
-                self.received.append(line.decode())
+                self.received.append(line.decode().strip("\r"))
                 if b"M110" in line:
                     os.write(self.master, b"ok\n")
                 elif self.replies:
@@ -75,7 +75,7 @@ def test_connect_numbers_from_m110_and_collects_the_banner() -> None:
     board = ScriptedBoard(["X:0 Count X:5 Y:-2\nok\n"])
     with RigLink(board.path) as link:
         assert link.boot_lines == ["start", "echo:Power-up"]
-        assert link.counts() == {"X": 5, "Y": -2}
+        assert link.counts() == {"S1": 5, "S2": -2}
     assert board.received == ["N0 M110 N0*125", "N1 M114*38"]
     board.close()
 
@@ -90,10 +90,11 @@ def test_busy_keepalives_keep_a_long_command_alive() -> None:
 
 def test_silence_raises_a_timeout_naming_command_line_and_port() -> None:
     board = ScriptedBoard([None])
-    with RigLink(board.path, timeout_s=1.0, nudge_s=0.3) as link:
+    with RigLink(board.path, timeout_s=1.0, resend_after_s=0.3) as link:
         with pytest.raises(LinkTimeout, match=rf"'M400' \(line 1\).*{board.path}"):
             link.send("M400")
-    # The silence was nudged with bare newlines before giving up (they cost nothing).
+    # Each silence resent the whole line (a lost line is not brought back by a newline).
+    assert board.received.count("N1 M400*38") >= 2, board.received
     board.close()
 
 
@@ -121,23 +122,23 @@ def test_no_start_from_a_dead_port_is_a_clear_error() -> None:
     path = os.ttyname(slave)
     os.close(slave)
     with pytest.raises(LinkTimeout, match="no reply to 'M110 N0'"):
-        RigLink(path, hello_after_s=0.3, timeout_s=0.8)
+        RigLink(path, hello_after_s=0.3, timeout_s=0.8).connect()
     os.close(master)
 
 
 def test_missing_port_is_named() -> None:
     with pytest.raises(LinkError, match="/dev/no-such-port"):
-        RigLink("/dev/no-such-port")
+        RigLink("/dev/no-such-port").connect()
 
 
 def test_check_raises_firmware_errors_with_the_line() -> None:
-    link = RigLink(TwinPort(FirmwareTwin()))
+    link = RigLink(TwinPort(FirmwareTwin())).connect()
     with pytest.raises(FirmwareError, match=r"line 1 \('G1 X500'\): Error:Out of travel: X 500 not in \[-80, 80\]"):
         link.send("G1 X500", check=True)
 
 
 def test_a_move_that_dies_on_an_end_stop_raises_on_the_wait() -> None:
-    link = RigLink(TwinPort(FirmwareTwin()))
+    link = RigLink(TwinPort(FirmwareTwin())).connect()
     link.send("M211 S0")
     link.send("G1 X90")
     with pytest.raises(FirmwareError, match=r"'M400'\): Error:Endstop hit: X"):
@@ -146,13 +147,13 @@ def test_a_move_that_dies_on_an_end_stop_raises_on_the_wait() -> None:
 
 def test_dropped_bytes_are_recovered_over_a_pty() -> None:
     with TwinRig() as twin:
-        with RigLink(twin.path, nudge_s=0.2) as link:
+        with RigLink(twin.path, resend_after_s=0.5) as link:
             twin.uart_fault("drop", 0.01)
             for i in range(60):
                 link.send(f"G1 X{i % 9} Y{i % 5}")
             twin.uart_fault("drop", 0.0)
             link.send("M400")
-            assert link.counts() == {"X": 44, "Y": 36, "Z": 0, "A": 0}
+            assert link.counts() == {"S1": 44, "S2": 36, "S3": 0, "S4": 0}
         assert any(e["ev"] == "uart_fault" for e in twin.events)
 
 
@@ -163,7 +164,7 @@ def test_parse_counts_rejects_a_line_without_counts() -> None:
 
 def test_a_port_that_goes_away_mid_command_is_a_clear_error() -> None:
     twin = TwinRig()
-    link = RigLink(twin.path)
+    link = RigLink(twin.path).connect()
     twin.stop()  # the rig's end of the line is gone
     with pytest.raises(LinkError, match=rf"serial link {twin.path} lost"):
         link.send("M400", timeout_s=3)

@@ -71,7 +71,7 @@ def test_a_stalled_motor_drops_steps_the_firmware_cannot_see(sim) -> None:
     with RigLink(sim.path) as link:
         link.send("G1 X20")
         link.send("M400")
-        assert link.counts()["X"] == 178
+        assert link.counts()["S1"] == 178
     assert sim.motor_steps()["X"] == 89
     assert sim.status()["axes"]["X"]["dropped"] == 89
 
@@ -90,7 +90,7 @@ def test_corrupted_uart_bytes_are_resent_by_the_host(sim) -> None:
         resends = sum(link.send(f"G1 X{i % 7} A{30 + i % 5}", check=True).resends for i in range(40))
         sim.uart_fault("corrupt", 0.0)
         link.send("M400")
-        assert link.counts() == {"X": 36, "Y": 0, "Z": 0, "A": 4030}
+        assert link.counts() == {"S1": 36, "S2": 0, "S3": 0, "S4": 4030}
     assert resends > 0
     assert sim.log.of("uart_fault")
 
@@ -103,7 +103,7 @@ def test_a_board_reset_is_seen_by_the_host(sim) -> None:
         with pytest.raises(LinkError, match="reset while running"):
             link.send("G4 P10")
     with RigLink(sim.path) as link:  # the counts start over, the motor stayed where it was
-        assert link.counts()["X"] == 0
+        assert link.counts()["S1"] == 0
     assert sim.motor_steps()["X"] == 89
 
 
@@ -158,17 +158,17 @@ def test_bouncing_switches_still_home_to_the_same_step(firmware_elf: Path) -> No
         with RigLink(rig.path) as link:
             link.send("M203 X160", check=True)
             link.send("G28 X", check=True)
-            assert link.counts()["X"] == -729
+            assert link.counts()["S1"] == -729
         flips = [e for e in rig.log.of("endstop") if e["switch"] == "x_min"]
     assert len(flips) >= 3  # closed on the approach, open on the back-off, closed again
 
 
 def test_dropped_uart_bytes_are_recovered_by_the_host(sim) -> None:
-    with RigLink(sim.path, nudge_s=0.3) as link:
+    with RigLink(sim.path, resend_after_s=0.5) as link:
         sim.uart_fault("drop", 0.01)
         for i in range(30):
             link.send(f"G1 X{i % 6} Y{i % 4}", check=True)
         sim.uart_fault("drop", 0.0)
         link.send("M400")
-        assert link.counts() == {"X": 44, "Y": 9, "Z": 0, "A": 0}
+        assert link.counts() == {"S1": 44, "S2": 9, "S3": 0, "S4": 0}
     assert [e for e in sim.log.of("uart_fault") if e["kind"] == "drop"]

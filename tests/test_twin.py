@@ -14,7 +14,7 @@ X_MAX_STEPS = 729  # ceil(82 deg * 80/9 steps/deg): where the x_max switch close
 @pytest.fixture
 def rig() -> tuple[FirmwareTwin, RigLink]:
     fw = FirmwareTwin()
-    return fw, RigLink(TwinPort(fw))
+    return fw, RigLink(TwinPort(fw)).connect()
 
 
 def test_boot_banner_and_line_numbers(rig) -> None:
@@ -27,7 +27,7 @@ def test_a_move_lands_on_the_exact_step(rig) -> None:
     fw, link = rig
     link.send("G1 X10 A20.000001")
     link.send("M400")
-    assert link.counts() == {"X": 89, "Y": 0, "Z": 0, "A": 2370}
+    assert link.counts() == {"S1": 89, "S2": 0, "S3": 0, "S4": 2370}
     # The motors moved as far as the counts say, from where they stood at power-up.
     assert [m.position for m in fw.motors] == [89, 0, 0, 7111 + 2370]
 
@@ -46,7 +46,7 @@ def test_homing_sets_the_switch_coordinates(rig) -> None:
     reply = link.send("G28")
     assert reply.lines == ["echo:Z has no endstop, not homed"]
     assert reply.busy >= 1  # homing takes seconds of simulated time
-    assert link.counts() == {"X": -729, "Y": -729, "Z": 0, "A": 948}
+    assert link.counts() == {"S1": -729, "S2": -729, "S3": 0, "S4": 948}
     assert fw.motors[0].position == -729  # closed exactly at floor(-82 * 80/9)
 
 
@@ -57,8 +57,8 @@ def test_an_end_stop_hit_stops_on_the_crossing_step(rig) -> None:
     reply = link.send("M400")
     assert reply.lines == ["Error:Endstop hit: X"]
     counts = link.counts()
-    assert counts["X"] == X_MAX_STEPS
-    assert 0 < counts["Y"] < 89  # Y stopped part-way with X
+    assert counts["S1"] == X_MAX_STEPS
+    assert 0 < counts["S2"] < 89  # Y stopped part-way with X
     assert link.send("G1 X0").lines == ["Error:Printer stopped due to errors. Fix the error and use M999 to restart."]
 
 
@@ -67,7 +67,7 @@ def test_a_stalled_axis_loses_steps_the_counts_do_not_see(rig) -> None:
     fw.set_stall("X", 0.25)
     link.send("G1 X40")
     link.send("M400")
-    assert link.counts()["X"] == 356
+    assert link.counts()["S1"] == 356
     assert fw.motors[0].position == 356 - 89
     assert fw.motors[0].steps_dropped == 89
 
@@ -105,7 +105,7 @@ def test_corrupted_bytes_are_recovered_by_resends(rig) -> None:
     link.send("M400")
     fw.corrupt_rate = 0.0
     assert resends > 0
-    assert link.counts() == {"X": 169, "Y": 0, "Z": 0, "A": 3911}
+    assert link.counts() == {"S1": 169, "S2": 0, "S3": 0, "S4": 3911}
 
 
 def test_reset_keeps_the_motors_where_they_are(rig) -> None:
@@ -113,6 +113,6 @@ def test_reset_keeps_the_motors_where_they_are(rig) -> None:
     link.send("G1 X10")
     link.send("M400")
     fw.reset("external")
-    link2 = RigLink(TwinPort(fw, reset_on_open=False))
-    assert link2.counts()["X"] == 0
+    link2 = RigLink(TwinPort(fw, reset_on_open=False)).connect()
+    assert link2.counts()["S1"] == 0
     assert fw.motors[0].position == 89

@@ -1,40 +1,98 @@
 """The host's serial link to the rig firmware, in Marlin's dialect.
 
-`RigLink` opens the port (which resets a Mega), waits for `start`, numbers the line
-counter with `M110`, and then sends one command at a time as `N<n> <command>*<xor>`,
-collecting every line up to its `ok`. It answers `Resend:` requests, treats
-`echo:busy:` as a keepalive, nudges a line whose end may have been lost, and gives up
-with an error that names the command and its line number instead of waiting forever.
+`RigLink(port)` does no I/O; `connect()` opens the port (which resets a Mega), waits
+for `start`, numbers the line counter with `M110`, and starts a reader thread. Then
+`send()` puts one numbered line in flight at a time, `N<n> <command>*<xor>`, and
+collects the firmware's reply up to its `ok`. The design, and why it never runs a line
+twice nor takes one line's `ok` for another's, is in docs/firmware-protocol.md
+("The host's side of the link"). In short:
+
+- Every `ok` closes one *segment* of reply lines, and the firmware answers each line it
+  reads with exactly one segment. A segment holding a line error (`Error:checksum
+  mismatch`, ...) and its `Resend: r` answers a damaged copy; one holding
+  `echo:Unknown command: "<text>"` for text the host did not send answers a fragment
+  of a damaged line. Neither is taken as the command's reply.
+- After a line error the host waits for a short quiet spell, so that every fragment of
+  the damaged copy has been answered, then looks at the *latest* `Resend: r`: r = n
+  means line n was not taken (resend one copy), r = n + 1 means it was (wait for its
+  reply), r < n is an answer to an older copy and changes nothing.
+- After a silence (no byte at all for `resend_after_s`, longer than the firmware's busy
+  keepalive interval, so the firmware is not working on the line) the host resends the
+  last line: a line lost on the wire is then run once, and a line that was run already
+  is refused by its number and answered as a duplicate.
+- Refusals (`Error:` lines other than line errors, `echo:Unknown command`, and the
+  recoverable `echo:` refusals) are collected in `Reply.refusals`; `check=True` turns
+  them into `FirmwareError`.
+
+Lines the firmware prints on its own (busy keepalives, an end-stop report, the boot
+banner after a reset) are handed to listeners as they arrive. A reset or a lost port
+makes the command in flight fail with `BoardReset` / `LinkError`; the link itself
+reconnects (reopening the port, renumbering), so the caller decides what the reset
+costs (a reset board has lost its position and homing).
 
 It runs unchanged against the real board, the firmware in simavr and the Python twin
-(anything with pyserial's read/write/readline, see btfrig_sim.twin.transport.TwinPort).
+(anything with pyserial's write/readline, see btfrig_sim.twin.transport.TwinPort;
+ports that are not thread-safe are read from the calling thread instead).
 """
 
 from __future__ import annotations
 
+import queue
 import re
+import threading
 import time
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Callable, Protocol
 
 from btfrig.errors import BtfrigError
 
 BAUD = 115200
+# The firmware's joint order on the G-code letters (docs/firmware-protocol.md, "Units").
+JOINT_OF_AXIS = {"X": "S1", "Y": "S2", "Z": "S3", "A": "S4"}
+
 _RESEND = re.compile(r"^(?:resend|rs)[: ]\s*(\d+)", re.IGNORECASE)
 _LINE_ERRORS = ("Line Number is not Last Line Number+1", "checksum mismatch",
                 "No Checksum with line number", "No Line Number with checksum")
+_UNKNOWN = re.compile(r'^echo:Unknown command:\s*"(.*)"\s*$')
+# Recoverable refusals on `echo:` lines (Marlin's convention, so OctoPrint stays
+# connected); `Error:` is kept for halts. Both are refusals to the host.
+ECHO_REFUSALS = ("echo:Unknown command", "echo:Out of travel", "echo:Bad ", "echo:M", "echo:Z has no endstop;",
+                 "echo:Homing failed", "echo:Printer stopped", "echo:Line too long", "echo:EEPROM settings invalid",
+                 "echo:Refused", "echo:Error")
+_ECHO_REPORTS = re.compile(r"^echo:M\d+ [A-Z]")  # M503's report lines, not refusals
+
+
+def is_line_error(line: str) -> bool:
+    """A framing error: the line was not taken (no line number consumed, nothing run).
+    `Line too long` counts: the host's lines are short, so one that arrives too long is
+    two copies run together by a damaged line end."""
+    return line.startswith("Error:") and (any(e in line for e in _LINE_ERRORS) or "Line too long" in line)
+
+
+def is_refusal(line: str) -> bool:
+    """Whether a reply line says the firmware did not do what it was asked."""
+    if line.startswith("Error:") or line.startswith("!!"):
+        return not is_line_error(line)
+    if line.startswith("echo:") and not _ECHO_REPORTS.match(line):
+        return line.startswith(ECHO_REFUSALS) and not line.startswith("echo:busy")
+    return False
 
 
 class LinkError(BtfrigError):
-    """The link to the firmware failed (port lost, board reset, resends exhausted)."""
+    """The link to the firmware failed (port lost, resends exhausted, out of step)."""
 
 
 class LinkTimeout(LinkError):
     """The firmware said nothing for too long."""
 
 
+class BoardReset(LinkError):
+    """The board reset (its banner arrived) while a command was in flight. The link has
+    renumbered itself; the board has lost its position, homing and unsaved settings."""
+
+
 class FirmwareError(BtfrigError):
-    """The firmware answered a command with an `Error:` line."""
+    """The firmware refused a command (an `Error:` line or an `echo:` refusal)."""
 
     def __init__(self, message: str, reply: "Reply") -> None:
         super().__init__(message)
@@ -59,10 +117,17 @@ class Reply:
     ok: str = "ok"
     busy: int = 0
     resends: int = 0
+    # The firmware had already taken this line (a copy sent after a silence): its reply
+    # was lost on the way back, so `lines` is empty and the caller must ask again.
+    duplicate: bool = False
 
     @property
     def errors(self) -> list[str]:
         return [ln for ln in self.lines if ln.startswith("Error:")]
+
+    @property
+    def refusals(self) -> list[str]:
+        return [ln for ln in self.lines if is_refusal(ln)]
 
     def value(self, prefix: str) -> str | None:
         """The first reply line starting with prefix, minus the prefix."""
@@ -88,71 +153,160 @@ _COUNT = re.compile(r"Count\s+(.*)$")
 
 
 def parse_counts(m114_line: str) -> dict[str, int]:
-    """`X:.. Y:.. Count X:10 Y:-3 ...` -> {"X": 10, "Y": -3, ...}."""
+    """`X:.. Y:.. Count X:10 Y:-3 ...` -> {"X": 10, "Y": -3, ...} (G-code letters)."""
     m = _COUNT.search(m114_line)
     if not m:
         raise LinkError(f"M114 reply has no Count part: {m114_line!r}")
     out = {}
     for word in m.group(1).split():
         axis, _, value = word.partition(":")
-        out[axis] = int(value)
+        try:
+            out[axis] = int(value)
+        except ValueError:
+            raise LinkError(f"M114 reply has a bad count {word!r}: {m114_line!r}") from None
     return out
 
 
+Listener = Callable[[str, str], None]  # (kind, line): "busy", "endstop", "reset", "unprompted"
+
+
+def line_kind(line: str) -> str | None:
+    """What an unprompted line announces, or None for ordinary reply lines."""
+    if line.startswith("echo:busy"):
+        return "busy"
+    if line.startswith("start"):
+        return "reset"
+    if "Endstop hit" in line:
+        return "endstop"
+    return None
+
+
+class _Lost:
+    """Put on the reader's queue when the port fails."""
+
+    def __init__(self, error: Exception) -> None:
+        self.error = error
+
+
 class RigLink:
-    """One connection to the firmware. Use as a context manager or call close()."""
+    """One connection to the firmware. `connect()` (or `with`) before sending."""
 
     def __init__(self, port: str | SerialLike, *, baud: int = BAUD, start_timeout_s: float = 10.0,
-                 timeout_s: float = 15.0, nudge_s: float = 1.0, max_resends: int = 8,
+                 timeout_s: float = 15.0, resend_after_s: float = 3.0, max_resends: int = 8,
                  resend_settle_s: float = 0.05, wait_for_start: bool = True,
-                 hello_after_s: float = 3.0) -> None:
+                 hello_after_s: float = 3.0, reconnect_s: float = 10.0,
+                 axis_joints: dict[str, str] | None = None, threaded: bool | None = None) -> None:
         self.timeout_s = timeout_s
+        self.start_timeout_s = start_timeout_s
         self.hello_after_s = hello_after_s
-        self.nudge_s = nudge_s
+        self.resend_after_s = resend_after_s
         self.max_resends = max_resends
         self.resend_settle_s = resend_settle_s
+        self.wait_for_start = wait_for_start
+        self.reconnect_s = reconnect_s
+        self.baud = baud
+        self.axis_joints = dict(axis_joints or JOINT_OF_AXIS)
+        self._path = port if isinstance(port, str) else None
         self.port_name = port if isinstance(port, str) else type(port).__name__
-        if isinstance(port, str):
-            import serial  # pyserial
-
-            try:
-                self._port: SerialLike = serial.Serial(port, baud, timeout=0.1)
-            except serial.SerialException as e:
-                raise LinkError(f"cannot open serial port {port}: {e}") from e
-        else:
-            self._port = port
-            self._port.timeout = 0.1
+        self._given: SerialLike | None = None if isinstance(port, str) else port
+        # A real serial port may be read on one thread and written on another; an
+        # in-process port (the twin's TwinPort) runs the twin inside readline and is not.
+        self._threaded = (self._path is not None) if threaded is None else threaded
+        self._port: SerialLike | None = None
+        self._lines: queue.Queue[str | _Lost] = queue.Queue()
+        self._partial = b""
+        self._reader: threading.Thread | None = None
+        self._stop_reader = threading.Event()
+        self._listeners: list[Listener] = []
+        self.trace: list[str] | None = None  # set to a list to record the conversation ("> " sent, "< " read)
+        self._in_flight = False
         self.next_n = 0
         self._history: dict[int, str] = {}
         self.boot_lines: list[str] = []
         self.unsolicited: list[str] = []
-        if wait_for_start:
-            self._wait_start(start_timeout_s)
-        # The boot banner's remaining lines arrive before M110's ok.
-        self.boot_lines += self.send("M110 N0", number=0).lines
+        self.resets = 0
+        self._connected_once = False
+        self.stats = {"sent": 0, "resends": 0, "silence_resends": 0, "duplicates": 0, "stale": 0}
 
-    # ------------------------------------------------------------------ reading
-    def _readline(self) -> str | None:
-        try:
-            raw = self._port.readline()
-        except OSError as e:
-            raise LinkError(f"serial link {self.port_name} lost: {e}") from e
-        except Exception as e:  # pyserial's SerialException is not an OSError
-            if type(e).__name__ == "SerialException":
-                raise LinkError(f"serial link {self.port_name} lost: {e}") from e
-            raise
-        if not raw:
-            return None
-        return raw.decode("latin-1").strip("\r\n")
+    # ------------------------------------------------------------------ connecting
+    @property
+    def connected(self) -> bool:
+        return self._port is not None
+
+    def add_listener(self, fn: Listener) -> None:
+        """fn(kind, line) is called for each busy keepalive, end-stop report, reset banner
+        and line that arrives with no command in flight, as it arrives (on the reader
+        thread for a real port)."""
+        self._listeners.append(fn)
+
+    def connect(self) -> "RigLink":
+        """Opens the port, waits for the boot banner and numbers the lines from 0."""
+        if self._port is None:
+            self._open()
+        if self.wait_for_start:
+            self._wait_start(self.start_timeout_s)
+        # The boot banner's remaining lines arrive before M110's ok.
+        self.boot_lines += self._drain()
+        self._connected_once = True
+        self.boot_lines += self.send("M110 N0", number=0).lines
+        return self
+
+    def _open(self) -> None:
+        if self._given is not None:
+            self._port = self._given
+            self._port.timeout = 0.1
+        else:
+            import serial  # pyserial
+
+            try:
+                self._port = serial.Serial(self._path, self.baud, timeout=0.1)
+            except (serial.SerialException, OSError) as e:
+                raise LinkError(f"cannot open serial port {self._path}: {e}") from e
+        self._lines = queue.Queue()
+        self._partial = b""
+        if self._threaded:
+            self._stop_reader = threading.Event()
+            self._reader = threading.Thread(target=self._read_loop, args=(self._port, self._stop_reader),
+                                            name=f"riglink-reader {self.port_name}", daemon=True)
+            self._reader.start()
+
+    def _close_port(self) -> None:
+        self._stop_reader.set()
+        port, self._port = self._port, None
+        if self._reader is not None and self._reader is not threading.current_thread():
+            self._reader.join(timeout=2)
+        self._reader = None
+        if port is not None:
+            try:
+                port.close()
+            except Exception:  # a port that is already gone cannot be closed twice
+                pass
+
+    def reconnect(self) -> None:
+        """Reopens the port (resetting a Mega) and renumbers; tries for `reconnect_s`
+        (a USB port that was unplugged comes back under the same name)."""
+        self._close_port()
+        deadline = time.monotonic() + self.reconnect_s
+        while True:
+            try:
+                self.boot_lines = []
+                self._open()
+                break
+            except LinkError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)
+        self.connect()
+        self.resets += 1
 
     def _wait_start(self, timeout_s: float) -> None:
         """Waits for the boot banner. A board that did not reset on open (auto-reset
         disabled, a port reopened too fast) never prints it: after a few quiet seconds
-        a bare newline and M110 (sent next) find out whether anyone is listening."""
+        M110 (sent next) finds out whether anyone is listening."""
         deadline = time.monotonic() + timeout_s
         quiet_since = time.monotonic()
         while time.monotonic() < deadline:
-            line = self._readline()
+            line = self._next_line(0.1)
             if line is None:
                 if time.monotonic() - quiet_since > self.hello_after_s:
                     return
@@ -164,117 +318,291 @@ class RigLink:
         raise LinkTimeout(f"no 'start' from the firmware on {self.port_name} within {timeout_s:g} s "
                           "(is the board powered, the firmware flashed, the port right?)")
 
+    # ------------------------------------------------------------------ reading
+    def _read_raw(self, port: SerialLike) -> str | None:
+        try:
+            raw = port.readline()
+        except OSError as e:
+            raise LinkError(f"serial link {self.port_name} lost: {e}") from e
+        except Exception as e:  # pyserial's SerialException is not an OSError
+            if type(e).__name__ in ("SerialException", "PortNotOpenError"):
+                raise LinkError(f"serial link {self.port_name} lost: {e}") from e
+            raise
+        if not raw:
+            return None
+        if not raw.endswith(b"\n"):
+            # pyserial's readline gives up at its timeout with half a line: keep it until
+            # the rest arrives (a slow board, a loaded simulator), never judge half a line.
+            self._partial += raw
+            return None
+        raw, self._partial = self._partial + raw, b""
+        return raw.decode("latin-1").strip("\r\n")
+
+    def _announce(self, line: str) -> None:
+        kind = line_kind(line) or (None if self._in_flight else "unprompted")
+        if kind is None:
+            return
+        for fn in list(self._listeners):
+            fn(kind, line)
+
+    def _read_loop(self, port: SerialLike, stop: threading.Event) -> None:
+        while not stop.is_set():
+            try:
+                line = self._read_raw(port)
+            except LinkError as e:
+                if not stop.is_set():
+                    self._lines.put(_Lost(e))
+                return
+            if line is None:
+                continue
+            self._announce(line)
+            self._lines.put(line)
+
+    def _next_line(self, wait_s: float) -> str | None:
+        """The next line from the firmware, or None after wait_s of nothing."""
+        if self._port is None:
+            raise LinkError(f"serial link {self.port_name} is not connected (call connect() first)")
+        if not self._threaded:
+            line = self._read_raw(self._port)
+            if line is not None:
+                self._announce(line)
+            return line
+        try:
+            item = self._lines.get(timeout=wait_s)
+        except queue.Empty:
+            return None
+        if isinstance(item, _Lost):
+            self._close_port()
+            raise item.error
+        if self.trace is not None:
+            self.trace.append("< " + item)
+        return item
+
+    def poll(self) -> list[str]:
+        """Lines that arrived with no command in flight (listeners have seen them)."""
+        out = self._drain()
+        self.unsolicited += out
+        return out
+
+    def _drain(self) -> list[str]:
+        out: list[str] = []
+        if self._threaded and self._port is not None:
+            while True:
+                try:
+                    item = self._lines.get_nowait()
+                except queue.Empty:
+                    break
+                if isinstance(item, _Lost):
+                    self._close_port()
+                    raise item.error
+                out.append(item)
+        return out
+
     # ------------------------------------------------------------------ sending
     def _write(self, text: str) -> None:
+        if self._port is None:
+            raise LinkError(f"serial link {self.port_name} is not connected (call connect() first)")
+        if self.trace is not None:
+            self.trace.append("> " + text)
         try:
-            self._port.write((text + "\n").encode("ascii"))
-        except OSError as e:
-            raise LinkError(f"serial link {self.port_name} lost while sending {text!r}: {e}") from e
+            # Two line ends: should a damaged byte hide one, the other still ends the
+            # line, so the firmware answers at once instead of waiting for a silence.
+            # The empty line between them is ignored (no reply), as in Marlin.
+            self._port.write((text + "\r\n").encode("ascii"))
+        except Exception as e:  # OSError, or pyserial's SerialException
+            if isinstance(e, OSError) or type(e).__name__ in ("SerialException", "PortNotOpenError"):
+                self._close_port()
+                raise LinkError(f"serial link {self.port_name} lost while sending {text!r}: {e}") from e
+            raise
 
     def send(self, command: str, *, number: int | None = None, check: bool = False,
              timeout_s: float | None = None) -> Reply:
-        """Sends one command and returns its reply. With check=True an `Error:` line
-        (other than a line error that a resend fixed) raises FirmwareError."""
+        """Sends one command and returns its reply. With check=True a refusal (an
+        `Error:` line other than a line error a resend fixed, an unknown command, an
+        `echo:` refusal) raises FirmwareError."""
         command = command.strip()
-        if not command or "\n" in command or "*" in command:
+        if not command or "\n" in command or "\r" in command or "*" in command or ";" in command:
             raise ValueError(f"not a single G-code command: {command!r}")
+        if self._port is None:
+            if not self._connected_once or self._path is None:
+                raise LinkError(f"serial link {self.port_name} is not connected (call connect() first)")
+            self.reconnect()  # the port was lost on an earlier command: open it again
+        stale = self.poll()  # answers to older copies, and unprompted lines
+        if any(line.startswith("start") for line in stale):
+            self._resync_after_reset(stale)
         n = self.next_n if number is None else number
         self.next_n = n + 1
         self._history[n] = numbered(n, command)
         self._history.pop(n - 64, None)
         reply = Reply(command, n)
-        self._write(self._history[n])
-        self._collect(reply, n, self.timeout_s if timeout_s is None else timeout_s)
-        if check and reply.errors:
-            raise FirmwareError(f"firmware error on line {n} ({command!r}): {reply.errors[0]}", reply)
+        self._in_flight = True
+        try:
+            self._write(self._history[n])
+            self.stats["sent"] += 1
+            self._collect(reply, n, self.timeout_s if timeout_s is None else timeout_s)
+        finally:
+            self._in_flight = False
+        if check and reply.refusals:
+            raise FirmwareError(f"firmware refused line {n} ({command!r}): {reply.refusals[0]}", reply)
         return reply
 
+    def _resync_after_reset(self, lines: list[str]) -> None:
+        self.boot_lines = lines[[ln.startswith("start") for ln in lines].index(True):]
+        self.resets += 1
+        self.boot_lines += self.send("M110 N0", number=0).lines
+
     def _collect(self, reply: Reply, n: int, timeout_s: float) -> None:
-        last_heard = time.monotonic()
-        last_nudge = last_heard
-        resend_to: int | None = None
+        """Reads segments (the lines up to each ok) until one answers line n."""
+        last_heard = last_sent = time.monotonic()
+        segment: list[str] = []
+        taken = False  # the firmware said it has line n (Resend: n+1)
+        heard_busy = False
+        pending_r: int | None = None  # the latest Resend of line-error answers not yet acted on
+        decide_at: float | None = None  # when the firmware has been quiet long enough to act
+        # M110 renumbers whatever the firmware's counter says, so it is always safe to repeat.
+        renumbers = reply.command.startswith("M110")
+        behind = 0
+        foreign: list[str] | None = None  # the last unknown-command answer for other text
+        probing = False
         while True:
-            line = self._readline()
+            now = time.monotonic()
+            wait = 0.05 if decide_at is None else min(0.05, max(0.001, decide_at - now))
+            line = self._next_line(wait)
             now = time.monotonic()
             if line is None:
-                if now - last_heard > timeout_s:
+                if decide_at is not None:
+                    if now < decide_at:
+                        continue
+                    r, pending_r, decide_at = pending_r, None, None
+                    last_sent = now
+                    if r is None and foreign is not None and not taken:
+                        # Only an unknown command came back: was it line n, garbled
+                        # into another command, or a fragment? A copy finds out.
+                        probing = True
+                        self._resend(reply, n)
+                        continue
+                    if r is not None and r > n and probing and foreign is not None:
+                        # Line n was taken, and what ran was the garbled text: a refusal.
+                        reply.lines += foreign
+                        return
+                    if renumbers or (r == n and not taken):
+                        self._resend(reply, n)
+                    elif r is not None and r > n:
+                        taken = True  # n was taken: its own reply is still to come
+                    elif r is not None and not taken:
+                        # The firmware's last line is r - 1 < n - 1. Once, this can be the
+                        # answer to an older copy; twice, the firmware is behind (a reply
+                        # was taken for a line it never took): renumber it, then resend.
+                        behind += 1
+                        self.stats["stale"] += 1
+                        if behind > 1:
+                            self._renumber(n - 1)
+                        self._resend(reply, n)
+                    continue
+                quiet = now - last_heard
+                if quiet > timeout_s:
                     raise LinkTimeout(f"no reply to {reply.command!r} (line {n}) within {timeout_s:g} s"
-                                      f" on {self.port_name}; last lines: {reply.lines[-3:]}")
-                if now - last_nudge > self.nudge_s:
-                    # If the line's end was lost on the wire, a bare newline completes it;
-                    # the firmware ignores an empty line otherwise.
-                    self._write("")
-                    last_nudge = now
+                                      f" on {self.port_name}; last lines: {(reply.lines + segment)[-3:]}")
+                if min(quiet, now - last_sent) > self.resend_after_s and not heard_busy:
+                    if taken:
+                        # The firmware has the line but its reply never came: lost on
+                        # the way back. Answered as a duplicate; the caller asks again.
+                        reply.duplicate = True
+                        self.stats["duplicates"] += 1
+                        return
+                    # Silence: the line was lost on the wire (or its end was). Resend
+                    # it whole; if the firmware has it, its number makes it a duplicate.
+                    self._resend(reply, n, silence=True)
+                    last_sent = now
                 continue
-            last_heard = last_nudge = now
+            last_heard = now
+            if decide_at is not None:
+                decide_at = now + self.resend_settle_s  # not quiet yet
             if not line:
                 continue
-            if line.startswith("echo:busy:"):
+            kind = line_kind(line)
+            if kind == "busy":
                 reply.busy += 1
+                heard_busy = True
                 continue
-            if line.startswith("start"):
-                raise LinkError(f"the board reset while running {reply.command!r} (line {n})")
-            m = _RESEND.match(line)
-            if m:
-                r = int(m.group(1))
-                resend_to = r if resend_to is None else min(resend_to, r)
+            if kind == "reset":
+                self._resync_after_reset([line] + self._drain_quiet())
+                raise BoardReset(f"the board reset while running {reply.command!r} (line {n}) on {self.port_name}")
+            if not line.startswith("ok"):
+                segment.append(line)
                 continue
-            if line.startswith("ok"):
-                if resend_to is None:
-                    reply.ok = line
-                    return
-                r, resend_to = self._settle_resends(resend_to)
-                if r > n:
-                    # The firmware already has this line: the request was for a copy.
-                    reply.ok = line
-                    return
-                reply.resends += 1
-                if reply.resends > self.max_resends:
-                    raise LinkError(f"line {n} ({reply.command!r}) still garbled after {self.max_resends} resends"
-                                    f" on {self.port_name}")
-                if r not in self._history:
-                    raise LinkError(f"firmware asked to resend line {r}, which was never sent "
-                                    f"(sending line {n}, {reply.command!r})")
-                for k in range(r, n + 1):
-                    self._write(self._history[k])
+            # An ok closes a segment: whose answer is it?
+            if any(is_line_error(s) for s in segment):
+                asked = [int(m.group(1)) for m in map(_RESEND.match, segment) if m]
+                # A line too long asks for nothing: the copy in it was not taken.
+                pending_r = asked[-1] if asked else (n if pending_r is None else pending_r)
+                decide_at = now + self.resend_settle_s
+                segment = []
                 continue
-            if line.startswith("Error:") and any(e in line for e in _LINE_ERRORS):
-                continue  # answered by the Resend that follows
-            reply.lines.append(line)
+            if self._foreign(segment, reply.command):
+                # An unknown command the host did not send: a fragment of a damaged
+                # line, or line n garbled into another; decided once all is quiet.
+                foreign = segment
+                decide_at = now + self.resend_settle_s
+                segment = []
+                continue
+            reply.lines += [s for s in segment if not _RESEND.match(s)]
+            reply.ok = line
+            return
 
-    def _settle_resends(self, first: int) -> tuple[int, None]:
-        """Gathers any further Resend requests arriving right after the first (one garbled
-        line can come out as two fragments), so the line is resent once, not twice."""
-        r = first
-        deadline = time.monotonic() + self.resend_settle_s
-        while time.monotonic() < deadline:
-            line = self._readline()
-            if line is None:
-                continue
-            m = _RESEND.match(line)
-            if m:
-                r = min(r, int(m.group(1)))
-            elif line.startswith("ok") or (line.startswith("Error:") and any(e in line for e in _LINE_ERRORS)):
-                continue
-            else:
-                self.unsolicited.append(line)
-        return r, None
+    @staticmethod
+    def _foreign(segment: list[str], command: str) -> bool:
+        """An unknown-command answer for text the host did not send: a fragment of a line
+        split by a damaged byte, or a line garbled into another; either way not line n's."""
+        for s in segment:
+            m = _UNKNOWN.match(s)
+            if m and m.group(1).strip() != command:
+                return True
+        return False
+
+    def _renumber(self, last: int) -> None:
+        """`N<last> M110 N<last>`: the firmware's last line becomes `last` whatever it was
+        (M110 is taken at any number and runs nothing)."""
+        self.stats["renumbers"] = self.stats.get("renumbers", 0) + 1
+        command = f"M110 N{last}"
+        self._history[last] = numbered(last, command)
+        self._write(self._history[last])
+        self._collect(Reply(command, last), last, self.timeout_s)
+
+    def _resend(self, reply: Reply, n: int, *, silence: bool = False) -> None:
+        reply.resends += 1
+        if reply.resends > self.max_resends:
+            raise LinkError(f"line {n} ({reply.command!r}) still garbled after {self.max_resends} resends"
+                            f" on {self.port_name}")
+        self.stats["resends"] += 1
+        if silence:
+            self.stats["silence_resends"] += 1
+        self._write(self._history[n])
+
+    def _drain_quiet(self) -> list[str]:
+        out = []
+        while (line := self._next_line(0.3)) is not None:
+            out.append(line)
+            if line.startswith("echo:btfrig firmware"):
+                break
+        return out
 
     # ------------------------------------------------------------------ conveniences
     def counts(self) -> dict[str, int]:
+        """The firmware's live step counts (M114), keyed by joint id (S1..S4)."""
         reply = self.send("M114", check=True)
         for ln in reply.lines:
             if "Count" in ln:
-                return parse_counts(ln)
+                by_axis = parse_counts(ln)
+                return {self.axis_joints.get(a, a): v for a, v in by_axis.items()}
         raise LinkError(f"M114 (line {reply.line_number}) gave no position line: {reply.lines}")
 
     def close(self) -> None:
-        try:
-            self._port.close()
-        except OSError:
-            pass
+        self._close_port()
 
     def __enter__(self) -> "RigLink":
+        if self._port is None:
+            self.connect()
         return self
 
     def __exit__(self, *exc: object) -> None:

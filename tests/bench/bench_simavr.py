@@ -55,7 +55,7 @@ def rate_run(firmware: Path, rate_per_axis: int, *, profile: bool = False) -> di
     want = MOVE_DEG * STEPS_PER_DEG
     axes = status["axes"]
     moved = {a: status["steps"][a] - start[a] for a in "XYZA"}
-    clean = (all(counts[a] == want for a in "XYZA") and all(axes[a]["seen"] == want for a in "XYZA")
+    clean = (all(v == want for v in counts.values()) and all(axes[a]["seen"] == want for a in "XYZA")
              and all(moved[a] == want for a in "XYZA") and all(axes[a]["short_pulses"] == 0 for a in "XYZA"))
     return {"rate": rate_per_axis, "clean": clean, "counts": counts, "seen": {a: axes[a]["seen"] for a in "XYZA"},
             "move_s": t1 - t0,
@@ -138,7 +138,7 @@ def test_bench_simavr(firmware_elf: Path, rig_path: Path, tmp_path: Path) -> Non
     lines = session_gcode(full, rig)
     twin = FirmwareTwin()
     t = time.perf_counter()
-    link = RigLink(TwinPort(twin))
+    link = RigLink(TwinPort(twin)).connect()
     errs = run_lines(link, lines)
     twin_wall = time.perf_counter() - t
     assert errs == [] and twin.shutters_total == len(full.captures)
@@ -148,7 +148,7 @@ def test_bench_simavr(firmware_elf: Path, rig_path: Path, tmp_path: Path) -> Non
     small_lines = session_gcode(small, quick)
     twin_small = FirmwareTwin(rig_model(quick))
     t = time.perf_counter()
-    run_lines(RigLink(TwinPort(twin_small)), small_lines)
+    run_lines(RigLink(TwinPort(twin_small)).connect(), small_lines)
     twin_small_wall = time.perf_counter() - t
     with SimavrRig(firmware_elf, quick) as sim:
         t = time.perf_counter()

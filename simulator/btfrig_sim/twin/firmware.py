@@ -577,7 +577,7 @@ def _is_code(cmd: str, code: str) -> bool:
     if not cmd.startswith(code):
         return False
     nxt = cmd[len(code): len(code) + 1]
-    return not (nxt.isdigit() or nxt == ".")
+    return not (("0" <= nxt <= "9" and len(nxt) == 1) or nxt == ".")
 
 
 # ---------------------------------------------------------------------- motion commands

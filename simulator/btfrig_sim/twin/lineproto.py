@@ -92,8 +92,14 @@ def _strip_parens(s: str) -> str:
     return "".join(out).strip(" \t")
 
 
+def _is_digit(c: str) -> bool:
+    """An ASCII digit, as the firmware's C test: str.isdigit() also takes '²' and '٣',
+    which then fail to parse (a damaged byte on the wire crashed the twin)."""
+    return len(c) == 1 and "0" <= c <= "9"
+
+
 def _is_m110(cmd: str) -> bool:
-    return cmd.startswith("M110") and not (len(cmd) > 4 and cmd[4].isdigit())
+    return cmd.startswith("M110") and not (len(cmd) > 4 and _is_digit(cmd[4]))
 
 
 def _m110_number(cmd: str) -> int | None:
@@ -117,7 +123,7 @@ def frame_line(line: str, too_long: bool, state: LineState) -> tuple[LineStatus,
     star = line.rfind("*")
     star = None if star < 0 else star
     if line[p : p + 1] == "N" and (
-        line[p + 1 : p + 2].isdigit() or (line[p + 1 : p + 2] == "-" and line[p + 2 : p + 3].isdigit())
+        _is_digit(line[p + 1 : p + 2]) or (line[p + 1 : p + 2] == "-" and _is_digit(line[p + 2 : p + 3]))
     ):
         n, q = _read_int(line, p + 1)  # type: ignore[misc]
         # M110 is recognised by the first word after the number, comments and all.
