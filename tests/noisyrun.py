@@ -8,11 +8,11 @@ import time
 from dataclasses import dataclass
 
 from btfrig.errors import BtfrigError
-from btfrig.plan import Plan
-from btfrig.plan_gcode import session_gcode
+from btfrig.planning.plan_file import Plan
+from btfrig.link.plan_gcode import session_gcode
 from btfrig.rig import Rig
-from btfrig.rigclient import RigClient
-from btfrig.riglink import RigLink
+from btfrig.link.rigclient import RigClient
+from btfrig.link.riglink import RigLink
 from btfrig_sim.noisy_relay import NoisyRelay
 
 

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from btfrig.riglink import LinkError, RigLink
+from btfrig.link.line_protocol import LinkError
+from btfrig.link.riglink import RigLink
 from btfrig_sim.rigmodel import ML_L3_US
 from btfrig_sim.simavr import HARNESS, SimavrRig
 
@@ -38,7 +39,7 @@ def test_step_pulses_move_the_motors_as_the_counts_say(sim) -> None:
         link.send("G1 X10 Y-5 Z20 A20")
         link.send("M400")
         counts = link.counts()
-    assert counts == {"X": 89, "Y": -44, "Z": 178, "A": 2370}
+    assert counts == {"S1": 89, "S2": -44, "S3": 178, "S4": 2370}
     assert sim.motor_steps() == {"X": 89, "Y": -44, "Z": 178, "A": A_POWER_UP + 2370}
     status = sim.status()
     assert all(a["short_pulses"] == 0 for a in status["axes"].values())  # A4988: >= 1 us phases
@@ -164,7 +165,7 @@ def test_bouncing_switches_still_home_to_the_same_step(firmware_elf: Path) -> No
 
 
 def test_dropped_uart_bytes_are_recovered_by_the_host(sim) -> None:
-    with RigLink(sim.path, resend_after_s=0.5) as link:
+    with RigLink(sim.path) as link:
         sim.uart_fault("drop", 0.01)
         for i in range(30):
             link.send(f"G1 X{i % 6} Y{i % 4}", check=True)

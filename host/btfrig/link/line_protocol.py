@@ -1,0 +1,156 @@
+"""Marlin's numbered line protocol, as plain functions on text: no port, no clock.
+
+A host line is `N<n> <command>*<xor>`, where the checksum is the XOR of every byte before
+the `*`. The firmware answers each line it reads with zero or more lines and one `ok`;
+a line that arrived garbled is answered with `Error:` naming the fault and
+`Resend: <n>`; a refusal is an `Error:` line or an `echo:` refusal (Marlin's convention
+for errors a host may recover from). `btfrig.link.riglink.RigLink` drives a port with
+these pieces; docs/firmware-protocol.md ("The host's side of the link") says how.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Callable
+
+from btfrig.errors import BtfrigError
+
+BAUD = 115200
+# The firmware's joint order on the G-code letters (docs/firmware-protocol.md, "Units").
+JOINT_OF_AXIS = {"X": "S1", "Y": "S2", "Z": "S3", "A": "S4"}
+
+RESEND = re.compile(r"^(?:resend|rs)[: ]\s*(\d+)", re.IGNORECASE)
+LINE_ERRORS = ("Line Number is not Last Line Number+1", "checksum mismatch",
+                "No Checksum with line number", "No Line Number with checksum")
+UNKNOWN = re.compile(r'^echo:Unknown command:\s*"(.*)"\s*$')
+# Recoverable refusals on `echo:` lines (Marlin's convention, so OctoPrint stays
+# connected); `Error:` is kept for halts. Both are refusals to the host.
+ECHO_REFUSALS = ("echo:Unknown command", "echo:Out of travel", "echo:Bad ", "echo:M", "echo:Z has no endstop;",
+                 "echo:Homing failed", "echo:Printer stopped", "echo:Line too long", "echo:EEPROM settings invalid",
+                 "echo:Refused", "echo:Error")
+_ECHO_REPORTS = re.compile(r"^echo:M\d+ [A-Z]")  # M503's report lines, not refusals
+
+
+def is_line_error(line: str) -> bool:
+    """A framing error: the line was not taken (no line number consumed, nothing run).
+    `Line too long` counts: the host's lines are short, so one that arrives too long is
+    two copies run together by a damaged line end."""
+    return line.startswith("Error:") and (any(e in line for e in LINE_ERRORS) or "Line too long" in line)
+
+
+def is_refusal(line: str) -> bool:
+    """Whether a reply line says the firmware did not do what it was asked."""
+    if line.startswith("Error:") or line.startswith("!!"):
+        return not is_line_error(line)
+    if line.startswith("echo:") and not _ECHO_REPORTS.match(line):
+        return line.startswith(ECHO_REFUSALS) and not line.startswith("echo:busy")
+    return False
+
+
+class LinkError(BtfrigError):
+    """The link to the firmware failed (port lost, resends exhausted, out of step)."""
+
+
+class LinkTimeout(LinkError):
+    """The firmware said nothing for too long."""
+
+
+class BoardReset(LinkError):
+    """The board reset (its banner arrived) while a command was in flight. The link has
+    renumbered itself; the board has lost its position, homing and unsaved settings."""
+
+
+class FirmwareError(BtfrigError):
+    """The firmware refused a command (an `Error:` line or an `echo:` refusal)."""
+
+    def __init__(self, message: str, reply: "Reply") -> None:
+        super().__init__(message)
+        self.reply = reply
+
+
+@dataclass
+class Reply:
+    """Everything the firmware printed for one command, up to and including its ok."""
+
+    command: str
+    line_number: int
+    lines: list[str] = field(default_factory=list)  # without busy keepalives and the ok
+    ok: str = "ok"
+    busy: int = 0
+    resends: int = 0
+    silence_resends: int = 0  # of which sent after a silence
+    # The firmware had already taken this line (a copy sent after a silence): its reply
+    # was lost on the way back, so `lines` is empty and the caller must ask again.
+    duplicate: bool = False
+
+    @property
+    def errors(self) -> list[str]:
+        return [ln for ln in self.lines if ln.startswith("Error:")]
+
+    @property
+    def refusals(self) -> list[str]:
+        return [ln for ln in self.lines if is_refusal(ln)]
+
+    def value(self, prefix: str) -> str | None:
+        """The first reply line starting with prefix, minus the prefix."""
+        for ln in self.lines:
+            if ln.startswith(prefix):
+                return ln[len(prefix):]
+        return None
+
+
+def checksum(text: str) -> int:
+    cs = 0
+    for b in text.encode("ascii"):
+        cs ^= b
+    return cs
+
+
+def numbered(n: int, command: str) -> str:
+    body = f"N{n} {command}"
+    return f"{body}*{checksum(body)}"
+
+
+_COUNT = re.compile(r"Count\s+(.*)$")
+
+
+def parse_counts(m114_line: str) -> dict[str, int]:
+    """`X:.. Y:.. Count X:10 Y:-3 ...` -> {"X": 10, "Y": -3, ...} (G-code letters)."""
+    m = _COUNT.search(m114_line)
+    if not m:
+        raise LinkError(f"M114 reply has no Count part: {m114_line!r}")
+    out = {}
+    for word in m.group(1).split():
+        axis, _, value = word.partition(":")
+        try:
+            out[axis] = int(value)
+        except ValueError:
+            raise LinkError(f"M114 reply has a bad count {word!r}: {m114_line!r}") from None
+    return out
+
+
+Listener = Callable[[str, str], None]  # (kind, line): "busy", "endstop", "reset", "unprompted"
+
+
+def line_kind(line: str) -> str | None:
+    """What an unprompted line announces, or None for ordinary reply lines."""
+    if line.startswith("echo:busy"):
+        return "busy"
+    if line.startswith("start"):
+        return "reset"
+    if "Endstop hit" in line:
+        return "endstop"
+    return None
+
+
+def resend_request(line: str) -> int | None:
+    """The line number a `Resend: n` (or `rs n`) line asks for, else None."""
+    m = RESEND.match(line)
+    return int(m.group(1)) if m else None
+
+
+def unknown_command(line: str) -> str | None:
+    """The text of an `echo:Unknown command: "<text>"` answer, else None."""
+    m = UNKNOWN.match(line)
+    return m.group(1).strip() if m else None

@@ -1,0 +1,157 @@
+"""A plan as G-code: the lines the session runner sends the firmware, in order.
+
+Every target is the plan's integer steps, written in degrees with 6 decimals from the
+exact ratio (steps * den / num, rounded half away from zero). The firmware parses those
+6 decimals exactly and rounds once on the absolute position, so it lands on the very
+step the plan asked for; `degrees_for_steps` checks that round trip for every target.
+
+Axes with backlash approach each target from below (the plan's `approach: from_below`):
+a move that would end going down first overshoots by the joint's backlash, then comes up.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+
+from btfrig.errors import BtfrigError
+from btfrig.planning.plan_file import Plan
+from btfrig.rig import Rig
+
+MICRO = 1_000_000
+
+
+class GcodeError(BtfrigError):
+    """A step target cannot be written so that the firmware lands on it."""
+
+
+def _round_half_away(x: Fraction) -> int:
+    n = abs(x.numerator) * 2 + x.denominator
+    q = n // (2 * x.denominator)
+    return q if x >= 0 else -q
+
+
+def firmware_steps(udeg: int, steps_per_degree: Fraction) -> int:
+    """What the firmware makes of a micro-degree target (docs/firmware-protocol.md)."""
+    return _round_half_away(Fraction(udeg) * steps_per_degree / MICRO)
+
+
+def degrees_for_steps(steps: int, steps_per_degree: Fraction, *, where: str = "") -> str:
+    """The 6-decimal degree text that the firmware turns back into exactly `steps`."""
+    udeg = _round_half_away(Fraction(steps) / steps_per_degree * MICRO)
+    if firmware_steps(udeg, steps_per_degree) != steps:
+        raise GcodeError(f"{where}: {steps} steps cannot be written in 6 decimals "
+                         f"at {steps_per_degree} steps/degree")
+    sign = "-" if udeg < 0 else ""
+    return f"{sign}{abs(udeg) // MICRO}.{abs(udeg) % MICRO:06d}"
+
+
+@dataclass(frozen=True)
+class CaptureBlock:
+    index: int
+    lines: list[str]
+
+
+def setting_decimal(value: float) -> str:
+    """A setting as the firmware prints it back: the shortest decimal of its micro-units."""
+    micro = round(Fraction(str(value)) * MICRO)
+    sign = "-" if micro < 0 else ""
+    whole, frac = divmod(abs(micro), MICRO)
+    return f"{sign}{whole}" + (f".{frac:06d}".rstrip("0") if frac else "")
+
+
+def rig_setup_gcode(rig: Rig) -> list[str]:
+    """The rig file pushed to the firmware at connect, so the rig file stays the truth:
+    microsteps, motor steps and gear, home switch coordinates, travel limits, speeds and
+    accelerations. Each line is also what `M503` prints back (after `echo:`), which
+    `check_rig_settings` compares."""
+    joints = list(rig.joints.values())
+
+    def per_axis(value) -> str:
+        return " ".join(f"{j.gcode_axis}{value(j)}" for j in joints)
+
+    homes = " ".join(
+        f"{j.gcode_axis}{setting_decimal(j.endstop.min_deg if j.endstop.home == 'min' else j.endstop.max_deg)}"
+        for j in joints if j.endstop is not None)
+    lines = [f"M350 {per_axis(lambda j: j.microsteps)}"]
+    lines += [f"M730 {j.gcode_axis} S{j.full_steps_per_rev} T{j.gear.driven_teeth} P{j.gear.pinion_teeth}"
+              for j in joints]
+    if homes:
+        lines.append(f"M731 {homes}")
+    lines += [
+        f"M201 {per_axis(lambda j: setting_decimal(j.max_accel_deg_s2))}",
+        f"M203 {per_axis(lambda j: setting_decimal(j.max_speed_deg_s))}",
+        f"M208 S1 {per_axis(lambda j: setting_decimal(j.travel_deg.min))}",
+        f"M208 {per_axis(lambda j: setting_decimal(j.travel_deg.max))}",
+    ]
+    return lines
+
+
+def check_rig_settings(rig: Rig, m503_lines: list[str]) -> None:
+    """Raise GcodeError unless the firmware's `M503` report holds every setting the rig
+    file asks for (the lines of `rig_setup_gcode`), naming the first that differs."""
+    reported = {line.removeprefix("echo:").strip() for line in m503_lines}
+    for wanted in rig_setup_gcode(rig):
+        if wanted not in reported:
+            code = wanted.split()[0] + ("" if not wanted.startswith(("M730", "M208")) else " " + wanted.split()[1])
+            got = [r for r in sorted(reported) if r.startswith(code)]
+            raise GcodeError(f"rig file {rig.path}: the firmware reports {got or 'nothing'} for {code}, "
+                             f"the rig file wants {wanted!r}")
+
+
+def _move(rig: Rig, steps: dict[str, int], where: str) -> str:
+    words = []
+    for joint_id, joint in rig.joints.items():
+        words.append(joint.gcode_axis + degrees_for_steps(steps[joint_id], joint.steps_per_degree,
+                                                          where=f"{where} {joint_id}"))
+    return "G1 " + " ".join(words)
+
+
+def approach_moves(rig: Rig, previous: dict[str, int], target: dict[str, int], *, where: str) -> list[str]:
+    """The G1 lines from `previous` to `target` (steps by joint id): a joint with backlash
+    that would end moving down first overshoots below the target, then comes up."""
+    overshoot = dict(target)
+    needs = False
+    for joint_id, joint in rig.joints.items():
+        if joint.backlash_deg > 0 and target[joint_id] < previous[joint_id]:
+            # At most backlash_deg below the target: the plan keeps that much room
+            # above the soft limit, and no more.
+            room = math.floor(Fraction(str(joint.backlash_deg)) * joint.steps_per_degree)
+            overshoot[joint_id] = target[joint_id] - room
+            needs = True
+    lines = [_move(rig, overshoot, where + " (backlash overshoot)")] if needs else []
+    lines.append(_move(rig, target, where))
+    return lines
+
+
+def shutter_lines(rig: Rig, *, settle_ms: int | None = None) -> list[str]:
+    """After the joints have stopped: settle and shoot."""
+    settle = round(rig.timing.settle_s * 1000) if settle_ms is None else settle_ms
+    return [f"M240 P{settle}"]
+
+
+def capture_blocks(plan: Plan, rig: Rig, *, settle_ms: int | None = None) -> list[CaptureBlock]:
+    """For each capture: (overshoot,) move, wait for motion, settle and shoot."""
+    previous = dict(plan.start_steps)
+    blocks = []
+    for cap in plan.captures:
+        lines = approach_moves(rig, previous, cap.steps, where=f"capture {cap.index}")
+        lines.append("M400")
+        lines += shutter_lines(rig, settle_ms=settle_ms)
+        blocks.append(CaptureBlock(cap.index, lines))
+        previous = dict(cap.steps)
+    return blocks
+
+
+def session_gcode(plan: Plan, rig: Rig, *, home: bool = True, settle_ms: int | None = None) -> list[str]:
+    """The whole job: settings, homing, the start pose, light on, captures, light off."""
+    lines = rig_setup_gcode(rig)
+    if home:
+        lines += ["G28", "G28 Z P"]
+    lines.append(_move(rig, plan.start_steps, "start pose"))
+    lines += ["M400", "M355 S1"]
+    for block in capture_blocks(plan, rig, settle_ms=settle_ms):
+        lines += block.lines
+    lines += ["M400", "M355 S0"]
+    return lines
