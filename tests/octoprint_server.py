@@ -4,6 +4,7 @@ plugins that reach the network disabled) and a small REST client on urllib."""
 
 from __future__ import annotations
 
+import http.client
 import json
 import os
 import secrets
@@ -20,9 +21,10 @@ REPO = Path(__file__).resolve().parents[1]
 OCTOPRINT_VENV = REPO / "build" / "octoprint-venv"
 # Bundled plugins that reach the network (news feeds, update and plugin repository
 # checks, usage tracking, error reporting, zeroconf/SSDP announcements) or that check
-# for a Raspberry Pi; none is needed to drive a printer.
+# for a Raspberry Pi, Python's end of life list); none is needed to drive a printer.
 OFFLINE_DISABLED = ["announcements", "tracking", "errortracking", "softwareupdate", "pluginmanager",
-                    "discovery", "pi_support", "achievements", "backup", "corewizard", "virtual_printer"]
+                    "discovery", "pi_support", "achievements", "backup", "corewizard", "virtual_printer",
+                    "health_check"]
 
 
 def free_port() -> int:
@@ -36,7 +38,7 @@ def write_basedir(basedir: Path, api_key: str) -> None:
     basedir.mkdir(parents=True, exist_ok=True)
     config = {
         "server": {"firstRun": False, "onlineCheck": {"enabled": False},
-                   "pluginBlacklist": {"enabled": False}},
+                   "pluginBlacklist": {"enabled": False}, "pythonEolCheck": {"enabled": False}},
         "accessControl": {"salt": secrets.token_hex(16)},
         "serial": {"additionalPorts": ["/dev/pts/*"], "autoconnect": False},
         "plugins": {"_disabled": OFFLINE_DISABLED},
@@ -62,7 +64,8 @@ class OctoPrint:
         self.url = f"http://127.0.0.1:{self.port}"
         self._log = open(basedir / "stdout.txt", "w")
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        self._proc = subprocess.Popen([str(exe), "serve", "--basedir", str(basedir), "--host", "127.0.0.1",
+        # --iknowwhatimdoing: CI machines run as root, which OctoPrint otherwise refuses.
+        self._proc = subprocess.Popen([str(exe), "serve", "--iknowwhatimdoing", "--basedir", str(basedir), "--host", "127.0.0.1",
                                        "--port", str(self.port)], stdout=self._log, stderr=subprocess.STDOUT,
                                       env=env)
         deadline = time.monotonic() + start_timeout_s
@@ -72,7 +75,7 @@ class OctoPrint:
             try:
                 self.get("/api/version")
                 return
-            except (urllib.error.URLError, ConnectionError, OSError):
+            except (urllib.error.URLError, http.client.HTTPException, OSError):
                 if time.monotonic() > deadline:
                     self.stop()
                     raise TimeoutError(f"octoprint did not answer within {start_timeout_s:g} s: {self.log_tail()}")

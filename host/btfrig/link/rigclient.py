@@ -176,8 +176,10 @@ class RigClient:
     def move_to_steps(self, steps: dict[str, int], *, via: list[dict[str, int]] = ()) -> dict[str, int]:
         """Moves (through `via` poses first, e.g. a backlash overshoot), waits for the
         motion to end and checks the counts; moves again while they differ."""
+        # Only the joints asked for are named (the firmware checks the soft limits of the
+        # named axes only); the others must stay where they are.
         target = {**self.counts(), **steps} if set(steps) != set(self.rig.joints) else dict(steps)
-        return self._moves([self.move_gcode(p) for p in [*via, target]], target)
+        return self._moves([self.move_gcode(p) for p in [*via, steps]], target)
 
     def _moves(self, lines: list[str], target: dict[str, int]) -> dict[str, int]:
         got: dict[str, int] = {}

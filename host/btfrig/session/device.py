@@ -67,12 +67,14 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child before e
 class SimDevice:
     """`btfrig sim serve` in a child process, its camera writing into `frames_dir`."""
 
-    def __init__(self, spec: dict, *, rig_file: Path, frames_dir: Path, extra_args: list[str] | None = None) -> None:
+    def __init__(self, spec: dict, *, rig_file: Path, frames_dir: Path, extra_args: list[str] | None = None,
+                 camera: bool = True) -> None:
         self.spec = spec
         self.frames_dir = Path(spec.get("frames") or frames_dir)
         which = ["--firmware", spec["firmware"]] if spec.get("firmware") else ["--twin"]
+        # Without a camera (`btfrig rig` by hand) the simulator starts much faster.
         argv = [sys.executable, "-m", "btfrig.cli", "sim", "serve", *which, "--rig", str(rig_file),
-                "--camera", str(self.frames_dir), *(extra_args or [])]
+                *(["--camera", str(self.frames_dir)] if camera else []), *(extra_args or [])]
         self.events: deque[dict] = deque(maxlen=200)
         self._proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                       preexec_fn=_die_with_parent)
