@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 from pathlib import Path
 
 import yaml
 
 from btfrig.link.riglink import RigLink
+from btfrig.planning.plan_file import Plan, load_plan
+from btfrig.rig import Rig, load_rig
 
 
 def quick_rig(rig_path: Path, out_dir: Path, *, speed_factor: float = 4.0, accel_factor: float = 16.0,
@@ -32,3 +37,15 @@ def run_lines(link: RigLink, lines: list[str]) -> list[str]:
         reply = link.send(line, timeout_s=60.0)
         errors += [f"{line}: {e}" for e in reply.errors]
     return errors
+
+
+def quick_filipA_plan(rig_path: Path, out_dir: Path) -> tuple[Rig, Plan]:
+    """The quick rig and its filipA x filipA plan (121 captures), made by `btfrig plan`."""
+    rig_file = quick_rig(rig_path, out_dir)
+    plan_file = out_dir / "plan.yaml"
+    done = subprocess.run([sys.executable, "-m", "btfrig.cli", "plan", "--scheme", "filipA:filipA",
+                           "--rig", str(rig_file), "--out", str(plan_file), "--json"],
+                          capture_output=True, text=True, check=True)
+    assert json.loads(done.stdout)["captures"] == 121
+    return load_rig(rig_file), load_plan(plan_file)
+

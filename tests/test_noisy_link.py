@@ -10,34 +10,22 @@ tests/bench/bench_noisy_link.py (figures in docs/benchmarks.md)."""
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-from btfrig.planning.plan_file import load_plan
-from btfrig.rig import load_rig
 from btfrig_sim.noisy_relay import NoisyRelay
 from btfrig_sim.simavr import SimavrRig
 from btfrig_sim.twin.rig import TwinRig
 from tests.noisyrun import run_noisy, wrong_shots
-from tests.simrun import quick_rig
+from tests.simrun import quick_filipA_plan
 
 DROP = 0.001
 
 
 @pytest.fixture(scope="module")
 def planned(rig_path: Path, tmp_path_factory: pytest.TempPathFactory):
-    out = tmp_path_factory.mktemp("plan")
-    rig_file = quick_rig(rig_path, out)
-    plan_file = out / "plan.yaml"
-    done = subprocess.run([sys.executable, "-m", "btfrig.cli", "plan", "--scheme", "filipA:filipA",
-                           "--rig", str(rig_file), "--out", str(plan_file), "--json"],
-                          capture_output=True, text=True, check=True)
-    assert json.loads(done.stdout)["captures"] == 121
-    return load_rig(rig_file), load_plan(plan_file)
+    return quick_filipA_plan(rig_path, tmp_path_factory.mktemp("plan"))
 
 
 def check_complete(run, plan) -> None:

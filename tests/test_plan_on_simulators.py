@@ -4,33 +4,20 @@ counts (firmware counts and physical motor positions) and 121 shutter events on 
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-from btfrig.planning.plan_file import load_plan
 from btfrig.link.plan_gcode import session_gcode
 from btfrig.link.riglink import RigLink
-from btfrig.rig import load_rig
 from btfrig_sim.simavr import SimavrRig
 from btfrig_sim.twin.rig import TwinRig
-from tests.simrun import quick_rig, run_lines
+from tests.simrun import quick_filipA_plan, run_lines
 
 
 @pytest.fixture(scope="module")
 def planned(rig_path: Path, tmp_path_factory: pytest.TempPathFactory):
-    out = tmp_path_factory.mktemp("plan")
-    rig_file = quick_rig(rig_path, out)
-    plan_file = out / "plan.yaml"
-    done = subprocess.run([sys.executable, "-m", "btfrig.cli", "plan", "--scheme", "filipA:filipA",
-                           "--rig", str(rig_file), "--out", str(plan_file), "--json"],
-                          capture_output=True, text=True, check=True)
-    assert json.loads(done.stdout)["captures"] == 121
-    rig = load_rig(rig_file)
-    return rig, load_plan(plan_file)
+    return quick_filipA_plan(rig_path, tmp_path_factory.mktemp("plan"))
 
 
 def run_plan(sim, rig, plan) -> tuple[dict[str, int], dict[str, int], int]:

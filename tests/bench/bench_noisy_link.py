@@ -10,19 +10,14 @@ runs take a minute or two each; `make test` runs the twin matrix and one firmwar
 
 from __future__ import annotations
 
-import json
 import statistics
-import subprocess
-import sys
 from pathlib import Path
 
-from btfrig.planning.plan_file import load_plan
-from btfrig.rig import load_rig
 from btfrig_sim.simavr import SimavrRig
 from btfrig_sim.twin.rig import TwinRig
 from tests.bench.report import write_section
 from tests.noisyrun import run_noisy, wrong_shots
-from tests.simrun import quick_rig
+from tests.simrun import quick_filipA_plan
 
 SEEDS = range(10)
 DROP = 0.001
@@ -39,12 +34,7 @@ def _cell(runs, plan) -> str:
 
 
 def test_noisy_link_matrix(rig_path: Path, firmware_elf: Path, tmp_path: Path) -> None:
-    rig_file = quick_rig(rig_path, tmp_path)
-    plan_file = tmp_path / "plan.yaml"
-    done = subprocess.run([sys.executable, "-m", "btfrig.cli", "plan", "--scheme", "filipA:filipA", "--rig",
-                           str(rig_file), "--out", str(plan_file), "--json"], capture_output=True, text=True, check=True)
-    assert json.loads(done.stdout)["captures"] == 121
-    rig, plan = load_rig(rig_file), load_plan(plan_file)
+    rig, plan = quick_filipA_plan(rig_path, tmp_path)
     sims = {"twin": lambda: TwinRig(rig), "firmware (simavr)": lambda: SimavrRig(firmware_elf, rig)}
     rows = ["| simulator | corrupted bytes | finished | wrong shots | resends per line, mean (min..max) | "
             "re-moves | wall s, mean (min..max) |", "|---|---:|---:|---:|---:|---:|---:|"]

@@ -24,12 +24,11 @@ RESEND = re.compile(r"^(?:resend|rs)[: ]\s*(\d+)", re.IGNORECASE)
 LINE_ERRORS = ("Line Number is not Last Line Number+1", "checksum mismatch",
                 "No Checksum with line number", "No Line Number with checksum")
 UNKNOWN = re.compile(r'^echo:Unknown command:\s*"(.*)"\s*$')
-# Recoverable refusals on `echo:` lines (Marlin's convention, so OctoPrint stays
-# connected); `Error:` is kept for halts. Both are refusals to the host.
-ECHO_REFUSALS = ("echo:Unknown command", "echo:Out of travel", "echo:Bad ", "echo:M", "echo:Z has no endstop;",
-                 "echo:Homing failed", "echo:Printer stopped", "echo:Line too long", "echo:EEPROM settings invalid",
-                 "echo:Refused", "echo:Error")
-_ECHO_REPORTS = re.compile(r"^echo:M\d+ [A-Z]")  # M503's report lines, not refusals
+# Refusals (the command did not run, the rig is not stopped) come on `echo:` lines, as
+# Marlin reports them, so OctoPrint stays connected; `Error:` is kept for halts. To the
+# host both mean "not done" (docs/firmware-protocol.md, "Refusals and halts").
+ECHO_REFUSALS = ("echo:Refused:", "echo:Unknown command:")
+DUPLICATE = re.compile(r"^ok duplicate N(\d+)")
 
 
 def is_line_error(line: str) -> bool:
@@ -40,12 +39,18 @@ def is_line_error(line: str) -> bool:
 
 
 def is_refusal(line: str) -> bool:
-    """Whether a reply line says the firmware did not do what it was asked."""
+    """Whether a reply line says the firmware did not do what it was asked: a refusal
+    (`echo:Refused: ...`, `echo:Unknown command: ...`) or a halt (`Error:` other than a
+    line error)."""
     if line.startswith("Error:") or line.startswith("!!"):
         return not is_line_error(line)
-    if line.startswith("echo:") and not _ECHO_REPORTS.match(line):
-        return line.startswith(ECHO_REFUSALS) and not line.startswith("echo:busy")
-    return False
+    return line.startswith(ECHO_REFUSALS)
+
+
+def duplicate_of(ok_line: str) -> int | None:
+    """The line number of an `ok duplicate N<n>` (a copy of a line already run), else None."""
+    m = DUPLICATE.match(ok_line)
+    return int(m.group(1)) if m else None
 
 
 class LinkError(BtfrigError):

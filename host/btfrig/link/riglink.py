@@ -43,7 +43,7 @@ import time
 from typing import Protocol
 
 from btfrig.link.line_protocol import (BAUD, JOINT_OF_AXIS, BoardReset, FirmwareError, LinkError, LinkTimeout, Listener,
-                                       Reply, is_line_error, line_kind, numbered, parse_counts, resend_request,
+                                       Reply, duplicate_of, is_line_error, line_kind, numbered, parse_counts, resend_request,
                                        unknown_command)
 
 
@@ -406,6 +406,17 @@ class RigLink:
                 segment.append(line)
                 continue
             # An ok closes a segment: whose answer is it?
+            dup = duplicate_of(line)
+            if dup is not None:
+                segment = []
+                if dup == n:
+                    # A copy of line n, which ran before: its own reply went before
+                    # this (the firmware answers in order) or was lost on the way back.
+                    reply.duplicate = True
+                    self.stats["duplicates"] += 1
+                    return
+                self.stats["stale"] += 1  # a copy of an older line
+                continue
             if any(is_line_error(s) for s in segment):
                 asked = [r for r in map(resend_request, segment) if r is not None]
                 # A line too long asks for nothing: the copy in it was not taken.
