@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -82,7 +83,19 @@ def test_serve_with_a_file_that_is_not_an_elf_says_so_in_one_line(tmp_path: Path
     done = subprocess.run([sys.executable, "-m", "btfrig.cli", "sim", "serve", "--firmware", str(not_elf)],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 1
-    assert done.stderr == f"btfrig sim: error: btfrig-simavr did not start: btfrig-simavr: {not_elf}: cannot read the firmware ELF\n"
+    assert done.stderr == f"btfrig sim: error: firmware ELF {not_elf}: not an ELF file (build one with `make firmware`)\n"
+
+
+@pytest.mark.firmware
+@pytest.mark.parametrize("name", ["passwd", "host-elf"])
+def test_serve_refuses_a_file_that_is_not_an_avr_elf_instead_of_serving_a_dead_port(tmp_path: Path, name: str) -> None:
+    # /etc/passwd is not an ELF; the Python interpreter is an ELF, but for the host's CPU.
+    path = Path("/etc/passwd") if name == "passwd" else Path(os.path.realpath(sys.executable))
+    done = subprocess.run([sys.executable, "-m", "btfrig.cli", "sim", "serve", "--firmware", str(path)],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1 and done.stdout == ""  # no `serial:` line: nothing is served
+    assert done.stderr.startswith(f"btfrig sim: error: firmware ELF {path}: ") and len(done.stderr.splitlines()) == 1
+    assert ("not an ELF file" if name == "passwd" else "not an AVR") in done.stderr
 
 
 @pytest.mark.parametrize("speed", ["-1", "nan", "inf"])

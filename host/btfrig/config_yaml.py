@@ -1,6 +1,11 @@
 """YAML files validated by pydantic models, with errors that say file, key path and line.
 
-Shared by the rig file, user sampling schemes and plan files.
+Shared by the rig file, user sampling schemes and plan files. Hand-written files are
+bounded before anything is built from them: at most `MAX_HAND_WRITTEN_BYTES`, and no
+YAML anchors or aliases (`&name`, `*name`). An alias lets a few lines expand into
+gigabytes (the "billion laughs") or into a structure that contains itself, and a rig
+file has no use for either; they are refused from the parser's event stream, before
+any node is composed or expanded.
 """
 
 from __future__ import annotations
@@ -16,6 +21,8 @@ from pydantic import BaseModel, ValidationError
 from btfrig.errors import ConfigError
 
 M = TypeVar("M", bound=BaseModel)
+
+MAX_HAND_WRITTEN_BYTES = 1 << 20  # a rig or scheme file is a few kB
 
 # libyaml when present (faster parsing of big files).
 _BaseLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
@@ -121,10 +128,56 @@ def _text(raw: bytes, path: Path, what: str) -> str:
         raise ConfigError(f"{path}: {what} is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
 
 
+def _refuse_anchors_and_aliases(text: str, path: Path, what: str) -> None:
+    """ConfigError at the first anchor or alias, naming its key path and line.
+
+    Walks the parser's events only (no node is composed, nothing is expanded), so a
+    file built to explode on expansion costs no more than reading its text.
+    """
+    # One frame per open collection: [is_mapping, next_is_key, key_or_index].
+    stack: list[list] = []
+    for event in yaml.parse(text, Loader=SafeLoader):
+        if not isinstance(event, yaml.NodeEvent):
+            if isinstance(event, yaml.CollectionEndEvent):
+                stack.pop()
+                _advance(stack)
+            continue
+        is_key = bool(stack) and stack[-1][0] and stack[-1][1]
+        anchor = getattr(event, "anchor", None)
+        if isinstance(event, yaml.AliasEvent) or anchor is not None:
+            keys = tuple(frame[2] for frame in stack[:-1])
+            if stack and not is_key:
+                keys += (stack[-1][2],)
+            mark = event.start_mark
+            kind = f"alias *{anchor}" if isinstance(event, yaml.AliasEvent) else f"anchor &{anchor}"
+            raise ConfigError(f"{path}:{mark.line + 1}: {dotted(keys)}: YAML {kind} refused in {what}: "
+                              "hand-written files may not use anchors or aliases; write the value out")
+        if isinstance(event, yaml.CollectionStartEvent):
+            stack.append([isinstance(event, yaml.MappingStartEvent), True, None if isinstance(event, yaml.MappingStartEvent) else 0])
+            continue
+        if is_key:
+            stack[-1][2] = event.value if isinstance(event, yaml.ScalarEvent) else "?"
+            stack[-1][1] = False
+        else:
+            _advance(stack)
+
+
+def _advance(stack: list[list]) -> None:
+    """A value ended in the innermost collection: a mapping expects a key next, a sequence its next item."""
+    if not stack:
+        return
+    frame = stack[-1]
+    if frame[0]:
+        frame[1] = True
+    else:
+        frame[2] += 1
+
+
 def parse_yaml(raw: bytes, path: Path, what: str) -> object:
-    """Parse YAML bytes; syntax errors become ConfigError with the line."""
+    """Parse YAML bytes; syntax errors become ConfigError with the line; anchors and aliases are refused."""
     text = _text(raw, path, what)
     try:
+        _refuse_anchors_and_aliases(text, path, what)
         return yaml.load(text, Loader=SafeLoader)
     except yaml.YAMLError as exc:
         raise _yaml_error(exc, path, what) from None
@@ -137,7 +190,10 @@ def yaml_key_lines(raw: bytes) -> dict[tuple, int]:
 
 def validate_yaml(raw: bytes, path: Path, model: type[M], what: str) -> M:
     """Parse and validate YAML bytes as `model`; every problem is a ConfigError."""
-    data = parse_yaml(raw, path, what)
+    return _validated(parse_yaml(raw, path, what), raw, path, model, what)
+
+
+def _validated(data: object, raw: bytes, path: Path, model: type[M], what: str) -> M:
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the {what} must be a mapping of keys, got {type(data).__name__}")
     try:
@@ -202,16 +258,16 @@ def validate_json_or_yaml(raw: bytes, path: Path, model: type[M], what: str) -> 
         data = json.loads(text)
     except ValueError:
         return validate_yaml(raw, path, model, what)
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: the {what} must be a mapping of keys, got {type(data).__name__}")
-    try:
-        return model.model_validate(data)
-    except ValidationError as exc:
-        raise ConfigError(validation_message(path, exc, yaml_key_lines(raw))) from None
+    return _validated(data, raw, path, model, what)
 
 
-def read_bytes(path: Path, what: str) -> bytes:
+def read_bytes(path: Path, what: str, *, max_bytes: int = MAX_HAND_WRITTEN_BYTES) -> bytes:
+    """The file's bytes, or a ConfigError naming it: unreadable, or larger than `max_bytes`."""
     try:
-        return path.read_bytes()
+        with open(path, "rb") as f:
+            raw = f.read(max_bytes + 1)
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
+    if len(raw) > max_bytes:
+        raise ConfigError(f"{path}: {what} is larger than {max_bytes} bytes: refused")
+    return raw

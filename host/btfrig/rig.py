@@ -21,6 +21,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
 
 from btfrig.config_yaml import read_bytes, validate_yaml
+from btfrig.firmware_facts import SETTINGS_RANGES
 
 JOINT_NAMES = ("S1", "S2", "S3", "S4")
 
@@ -28,14 +29,30 @@ JOINT_NAMES = ("S1", "S2", "S3", "S4")
 # (the package is installed editable, so host/btfrig/../../calibration is the repo's).
 DEFAULT_RIG_PATH = Path(__file__).resolve().parents[2] / "calibration" / "rigs" / "azari2017.yaml"
 
-PositiveFloat = Annotated[float, Field(gt=0)]
-Vector3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+# Every number the rig file accepts is bounded (docs/rig-file.md, "Bounds"): what the
+# firmware's settings commands accept where the host pushes the value, a physical
+# range elsewhere. Nothing unbounded reaches a Fraction, an array size or a G-code line.
+_STEPS_REV = SETTINGS_RANGES["full_steps_per_rev"]
+_TEETH = SETTINGS_RANGES["gear_teeth"]
+_ANGLE_DEG = tuple(v / 1_000_000 for v in SETTINGS_RANGES["angle_micro"])  # M208, M731: +-2000°
+_RATE_DEG = tuple(v / 1_000_000 for v in SETTINGS_RANGES["rate_micro"])  # M201, M203: 1e-6..2000
+_SPD_MICRO = SETTINGS_RANGES["steps_per_degree_micro"]
+MICROSTEP_SETTINGS = (1, 2, 4, 8, 16, 32, 64, 128, 256)
+
+Length_m = Annotated[float, Field(gt=0, le=100)]
+Length_mm = Annotated[float, Field(gt=0, le=10_000)]
+Seconds = Annotated[float, Field(ge=0, le=3600)]
+Angle = Annotated[float, Field(ge=_ANGLE_DEG[0], le=_ANGLE_DEG[1])]
+Rate = Annotated[float, Field(ge=_RATE_DEG[0], le=_RATE_DEG[1])]
+Vector3 = Annotated[list[Annotated[float, Field(ge=-1e6, le=1e6)]], Field(min_length=3, max_length=3)]
+Name = Annotated[str, Field(max_length=200)]
 
 
 class _Strict(BaseModel):
-    # strict: a quoted "16" is not silently an int; extra=forbid: a misspelt key is an
-    # error instead of a default quietly taking its place.
-    model_config = ConfigDict(strict=True, extra="forbid", frozen=True)
+    # strict: a quoted "16" is not silently an int, and true is not 1; extra=forbid: a
+    # misspelt key is an error instead of a default quietly taking its place;
+    # allow_inf_nan=False: .inf and .nan are not numbers of a rig.
+    model_config = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 def _unit(v: list[float]) -> list[float]:
@@ -46,13 +63,13 @@ def _unit(v: list[float]) -> list[float]:
 
 
 class Gear(_Strict):
-    driven_teeth: Annotated[int, Field(gt=0)]
-    pinion_teeth: Annotated[int, Field(gt=0)]
+    driven_teeth: Annotated[int, Field(ge=_TEETH[0], le=_TEETH[1])]
+    pinion_teeth: Annotated[int, Field(ge=_TEETH[0], le=_TEETH[1])]
 
 
 class Travel(_Strict):
-    min: float
-    max: float
+    min: Angle
+    max: Angle
 
     @model_validator(mode="after")
     def _ordered(self) -> "Travel":
@@ -62,26 +79,26 @@ class Travel(_Strict):
 
 
 class Endstop(_Strict):
-    min_deg: float
-    max_deg: float
+    min_deg: Angle
+    max_deg: Angle
     home: Literal["min", "max"]
     active_low: bool
 
 
 class Joint(_Strict):
-    name: str
+    name: Name
     gcode_axis: Literal["X", "Y", "Z", "A", "B", "C"]
     ramps_socket: Literal["X", "Y", "Z", "E0", "E1"]
     rotation_axis: Vector3
-    motor: str
-    full_steps_per_rev: Annotated[int, Field(gt=0)]
-    microsteps: Literal[1, 2, 4, 8, 16, 32, 64, 128, 256]
+    motor: Name
+    full_steps_per_rev: Annotated[int, Field(ge=_STEPS_REV[0], le=_STEPS_REV[1])]
+    microsteps: int  # one of MICROSTEP_SETTINGS (an int: a Literal would take `true` as 1)
     gear: Gear
     travel_deg: Travel
     endstop: Endstop | None
-    max_speed_deg_s: PositiveFloat
-    max_accel_deg_s2: PositiveFloat
-    backlash_deg: Annotated[float, Field(ge=0)]
+    max_speed_deg_s: Rate
+    max_accel_deg_s2: Rate
+    backlash_deg: Annotated[float, Field(ge=0, le=10)]
     invert_direction: bool
 
     _axis_unit: tuple[float, float, float] = PrivateAttr()
@@ -92,9 +109,23 @@ class Joint(_Strict):
         _unit(v)
         return v
 
+    @field_validator("microsteps")
+    @classmethod
+    def _a_driver_setting(cls, v: int) -> int:
+        if v not in MICROSTEP_SETTINGS:
+            raise ValueError(f"must be one of {', '.join(map(str, MICROSTEP_SETTINGS))}, got {v}")
+        return v
+
     @model_validator(mode="after")
     def _endstops_outside_travel(self) -> "Joint":
         self._axis_unit = tuple(_unit(self.rotation_axis))  # type: ignore[assignment]
+        spd_micro = self.steps_per_degree * 1_000_000
+        if not _SPD_MICRO[0] <= spd_micro <= _SPD_MICRO[1]:
+            raise ValueError(
+                f"full_steps_per_rev × microsteps × gear gives {float(self.steps_per_degree):g} microsteps per degree; "
+                f"the firmware takes {_SPD_MICRO[0] / 1e6:g} to {_SPD_MICRO[1] / 1e6:g}")
+        if self.backlash_deg >= self.travel_deg.max - self.travel_deg.min:
+            raise ValueError(f"backlash_deg ({self.backlash_deg}) must be less than the travel's span")
         es = self.endstop
         if es is not None and not (es.min_deg <= self.travel_deg.min and self.travel_deg.max <= es.max_deg):
             raise ValueError(
@@ -141,12 +172,12 @@ class Kinematics(_Strict):
 
 
 class Camera(_Strict):
-    model: str
+    model: Name
     direction: Vector3
-    distance_m: PositiveFloat
-    focal_length_mm: PositiveFloat
-    exposure_s: Annotated[float, Field(ge=0)]
-    write_s: Annotated[float, Field(ge=0)]
+    distance_m: Length_m
+    focal_length_mm: Length_mm
+    exposure_s: Seconds
+    write_s: Seconds
     shutter: Literal["ml-l3"]
 
     @field_validator("direction")
@@ -157,10 +188,10 @@ class Camera(_Strict):
 
 
 class Light(_Strict):
-    model: str
+    model: Name
     arm_axis: Vector3
     zero_direction: Vector3
-    radius_m: PositiveFloat
+    radius_m: Length_m
     min_separation_deg: Annotated[float, Field(ge=0, lt=180)]
 
     @field_validator("arm_axis", "zero_direction")
@@ -171,26 +202,26 @@ class Light(_Strict):
 
 
 class Timing(_Strict):
-    settle_s: Annotated[float, Field(ge=0)]
+    settle_s: Annotated[float, Field(ge=0, le=600)]
 
 
 class Markers(_Strict):
-    dictionary: str
-    ids: Annotated[list[int], Field(min_length=4, max_length=4)]
-    size_mm: PositiveFloat
+    dictionary: Name
+    ids: Annotated[list[Annotated[int, Field(ge=0, le=10_000)]], Field(min_length=4, max_length=4)]
+    size_mm: Length_mm
 
 
 class Sample(_Strict):
-    size_mm: Annotated[list[PositiveFloat], Field(min_length=2, max_length=2)]
-    holder_mm: Annotated[list[PositiveFloat], Field(min_length=2, max_length=2)]
+    size_mm: Annotated[list[Length_mm], Field(min_length=2, max_length=2)]
+    holder_mm: Annotated[list[Length_mm], Field(min_length=2, max_length=2)]
     markers: Markers
 
 
 class Rig(_Strict):
     """A validated rig file. `joints` is ordered S1..S4."""
 
-    name: str
-    description: str
+    name: Name
+    description: Annotated[str, Field(max_length=10_000)]
     kinematics: Kinematics
     joints: dict[str, Joint]
     camera: Camera

@@ -21,6 +21,26 @@ from .eventlog import EventLog, SimulatorError
 from .rigmodel import RigModel, harness_settings, rig_model
 
 HARNESS = Path(__file__).resolve().parents[1] / "simavr" / "build" / "btfrig-simavr"
+EM_AVR = 83  # ELF e_machine of Atmel AVR (the System V ABI's machine list)
+
+
+def check_avr_elf(path: Path) -> None:
+    """SimulatorError unless `path` starts like a 32-bit little-endian AVR ELF.
+
+    simavr loads almost anything without complaint and then runs a chip with no
+    program: a serial port that never answers. Checking the header first turns a wrong
+    file (a .hex, a text file) into one line naming it.
+    """
+    try:
+        with open(path, "rb") as f:
+            head = f.read(20)
+    except OSError as exc:
+        raise SimulatorError(f"firmware ELF {path}: cannot read it: {exc.strerror or exc}") from None
+    if len(head) < 20 or head[:4] != b"\x7fELF":
+        raise SimulatorError(f"firmware ELF {path}: not an ELF file (build one with `make firmware`)")
+    machine = int.from_bytes(head[18:20], "little")
+    if head[4] != 1 or head[5] != 1 or machine != EM_AVR:
+        raise SimulatorError(f"firmware ELF {path}: an ELF for another machine (e_machine {machine}), not an AVR")
 
 
 def startup_failure(first_line: str, stderr: str) -> str:
@@ -52,6 +72,7 @@ class SimavrRig:
             raise SimulatorError(f"{harness} is missing: run `make harness` first")
         if not self.firmware.exists():
             raise SimulatorError(f"firmware ELF {self.firmware} is missing: run `make firmware` first")
+        check_avr_elf(self.firmware)
         self._dir = tempfile.TemporaryDirectory(prefix="btfrig-simavr-")
         config = Path(self._dir.name) / "rig.conf"
         values = harness_settings(self.model, start_steps=start_steps, bounce_us=bounce_us)

@@ -24,19 +24,28 @@ import json
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator
 
 from btfrig.atomic_file import write_atomic
 from btfrig.config_yaml import dump_json_yaml, read_bytes, validate_json_or_yaml, yaml_key_lines
 from btfrig.errors import ConfigError
+from btfrig.planning import joint_steps
 from btfrig.rig import JOINT_NAMES, Rig
 
 PLAN_FORMAT = "btfrig-plan/1"
+MAX_PLAN_BYTES = 256 << 20  # the full Bonn set is about 4 MB; MAX_PRODUCT_PAIRS captures stay below this
 Sha256 = Annotated[str, Field(pattern=r"^[0-9a-f]{64}$")]
 
 
+# A step count the firmware can hold (int32); load_plan refuses anything beyond, and
+# Plan.check_rig refuses a step outside the rig's target range.
+Steps = Annotated[int, Field(strict=True, ge=-(2**31), le=2**31 - 1)]
+Index = Annotated[int, Field(strict=True, ge=0, le=10_000_000)]
+
+
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class Directions(_Model):
@@ -60,16 +69,16 @@ def _s1_to_s4(v: dict) -> dict:
 class Capture(_Model):
     """One photograph: where to put the joints and what it shows."""
 
-    index: int
-    light_index: int  # position of the light direction in the light scheme
-    view_index: int  # position of the view direction in the view scheme
+    index: Index
+    light_index: Index  # position of the light direction in the light scheme
+    view_index: Index  # position of the view direction in the view scheme
     requested: Directions  # as the scheme asks
     target: Directions  # what the rig aims at (requested, or moved by the policy)
     achieved: Directions  # forward kinematics of the integer steps
     action: Literal["none", "shifted"]
     angle_error_deg: float  # larger of the light and view angles between target and achieved
     joint_deg: dict[str, float]  # degrees OF the integer steps (exact ratio), S1..S4
-    steps: dict[str, int]  # absolute microsteps, the truth of the pose, S1..S4
+    steps: dict[str, Steps]  # absolute microsteps, the truth of the pose, S1..S4
     move_time_s: float  # move from the previous pose (or the start), settle included
 
     @field_validator("joint_deg", "steps")
@@ -81,8 +90,8 @@ class Capture(_Model):
 class Dropped(_Model):
     """A scheme pair that is not in the plan, and why."""
 
-    light_index: int
-    view_index: int
+    light_index: Index
+    view_index: Index
     requested: Directions
     reason: Literal["coincident", "too_close_to_lens", "out_of_travel", "singular"]
     joint: str | None = None
@@ -101,7 +110,7 @@ class Plan(_Model):
     scheme_note: str = ""
     policy: Literal["skip", "shift"]
     approach: Literal["from_below"] = "from_below"  # backlash: every axis ends moving positive
-    start_steps: dict[str, int]
+    start_steps: dict[str, Steps]
     captures: list[Capture]
     skipped: list[Dropped]
     unreachable: list[Dropped]
@@ -112,18 +121,47 @@ class Plan(_Model):
     max_angle_error_deg: float
     angle_error_bound_deg: float  # what half a microstep per joint allows
 
+    _path: Path | None = PrivateAttr(default=None)  # the file load_plan read, for error messages
+
+    def __eq__(self, other: object) -> bool:
+        # The same plan wherever it was read from: compare the fields, not where it came from.
+        return isinstance(other, Plan) and self.__dict__ == other.__dict__
+
+    __hash__ = None  # type: ignore[assignment]  (mutable, like any pydantic model)
+
     @field_validator("start_steps")
     @classmethod
     def _joint_keys(cls, v: dict) -> dict:
         return _s1_to_s4(v)
 
     def check_rig(self, rig: Rig) -> None:
-        """Raise ConfigError unless `rig` is the very rig file this plan was made for."""
+        """Raise ConfigError unless `rig` is the very rig file this plan was made for and
+        every step target lies in its joint's target range (`joint_steps.target_steps`)."""
         if rig.sha256 != self.rig_sha256:
             raise ConfigError(
                 f"plan for rig {self.rig_path} (sha256 {self.rig_sha256[:12]}...) does not match rig file "
                 f"{rig.path} (sha256 {rig.sha256[:12]}...): plan again for this rig"
             )
+        ranges = {n: joint_steps.target_steps(rig.joints[n]) for n in JOINT_NAMES}
+        poses = [("start_steps", self.start_steps)] + [(f"captures[{i}].steps", c.steps) for i, c in enumerate(self.captures)]
+        for where, steps in poses:
+            for n, s in steps.items():
+                lo, hi = ranges[n]
+                if not lo <= s <= hi:
+                    raise ConfigError(
+                        f"{self._where(where, n)}: {s} steps is outside the joint's target range [{lo}, {hi}] "
+                        f"on rig {rig.path} (travel_deg less the backlash room): plan again for this rig")
+
+    def _where(self, key: str, joint: str) -> str:
+        """`FILE:LINE: key.joint` for a plan read from a file, `plan: key.joint` otherwise."""
+        if self._path is None:
+            return f"plan: {key}.{joint}"
+        path_keys: tuple = tuple(int(p) if p.isdigit() else p for p in key.replace("[", ".").replace("]", "").split("."))
+        try:
+            line = yaml_key_lines(read_bytes(self._path, "plan file", max_bytes=MAX_PLAN_BYTES)).get(path_keys + (joint,))
+        except (ConfigError, ValueError, yaml.YAMLError):
+            line = None  # the file changed or went away since it was loaded: name it without a line
+        return f"{self._path}{f':{line}' if line else ''}: {key}.{joint}"
 
     def content_sha256(self) -> str:
         """SHA-256 (hex) of the plan's content: every key but `plan_sha256`, canonical JSON."""
@@ -187,7 +225,7 @@ def load_plan(path: str | Path) -> Plan:
     match the plan's own `plan_sha256` (the file was changed after it was planned).
     """
     p = Path(path)
-    raw = read_bytes(p, "plan file")
+    raw = read_bytes(p, "plan file", max_bytes=MAX_PLAN_BYTES)
     plan = validate_json_or_yaml(raw, p, Plan, what="plan file")
     if plan.plan_sha256 is None:
         raise ConfigError(f"{p}: plan_sha256: missing key: the plan carries no identity of its own; plan again")
@@ -197,4 +235,5 @@ def load_plan(path: str | Path) -> Plan:
         raise ConfigError(
             f"{p}{f':{line}' if line else ''}: plan_sha256: {plan.plan_sha256[:12]}... does not match the plan's "
             f"content (sha256 {actual}): the file was changed after planning; plan again")
+    plan._path = p
     return plan

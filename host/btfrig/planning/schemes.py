@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Annotated
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from btfrig.config_yaml import read_bytes, validate_yaml
 from btfrig.errors import ConfigError
@@ -88,12 +88,17 @@ def named_scheme(name: str) -> Scheme:
 
 # --- user schemes --------------------------------------------------------------------
 
+# Bounds (docs/sampling-schemes.md, "Bounds"): checked on the file's numbers before any
+# direction is generated, so a scheme can never ask for more memory than these allow.
+MAX_SCHEME_DIRECTIONS = 1000  # ubo81, the densest published scheme, has 81
+MAX_PRODUCT_PAIRS = 100_000  # 15 times the full Bonn set (6561)
+
 Theta = Annotated[float, Field(ge=0, le=90)]
 Phi = Annotated[float, Field(ge=0, lt=360)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(strict=True, extra="forbid")
+    model_config = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
 
 
 class Direction(_Strict):
@@ -103,17 +108,25 @@ class Direction(_Strict):
 
 class Ring(_Strict):
     theta: Theta
-    phi_count: Annotated[int, Field(ge=1)]
+    phi_count: Annotated[int, Field(ge=1, le=MAX_SCHEME_DIRECTIONS)]
     phi_start: Phi = 0.0
 
 
 class SchemeFile(_Strict):
     """A user scheme: exactly one of `directions` or `rings`."""
 
-    name: str
-    description: str = ""
-    directions: list[Direction] | None = None
-    rings: list[Ring] | None = None
+    name: Annotated[str, Field(max_length=200)]
+    description: Annotated[str, Field(max_length=10_000)] = ""
+    directions: Annotated[list[Direction], Field(max_length=MAX_SCHEME_DIRECTIONS)] | None = None
+    rings: Annotated[list[Ring], Field(max_length=MAX_SCHEME_DIRECTIONS)] | None = None
+
+    @field_validator("rings")
+    @classmethod
+    def _bounded(cls, rings: list[Ring] | None) -> list[Ring] | None:
+        total = sum(r.phi_count for r in rings or [])
+        if total > MAX_SCHEME_DIRECTIONS:
+            raise ValueError(f"the rings give {total} directions; a scheme has at most {MAX_SCHEME_DIRECTIONS}")
+        return rings
 
     @model_validator(mode="after")
     def _one_form(self) -> "SchemeFile":
@@ -163,7 +176,12 @@ def product(spec: str) -> Product:
         light, view = spec.split(":", 1)
         if not light or not view:
             raise ConfigError(f"scheme {spec!r}: write LIGHT:VIEW with both sides named")
-        return Product(spec, scheme(light), scheme(view))
+        prod = Product(spec, scheme(light), scheme(view))
+        pairs = len(prod.light) * len(prod.view)
+        if pairs > MAX_PRODUCT_PAIRS:
+            raise ConfigError(f"scheme {spec!r}: {len(prod.light)} light × {len(prod.view)} view directions = {pairs} "
+                              f"pairs; a plan takes at most {MAX_PRODUCT_PAIRS}")
+        return prod
     raise ConfigError(
         f"unknown scheme {spec!r}: use one of {', '.join(PRODUCTS)} or LIGHT:VIEW with LIGHT, VIEW among "
         f"{', '.join(RINGS)} or scheme .yaml files"
