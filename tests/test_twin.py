@@ -116,3 +116,19 @@ def test_reset_keeps_the_motors_where_they_are(rig) -> None:
     link2 = RigLink(TwinPort(fw, reset_on_open=False))
     assert link2.counts()["X"] == 0
     assert fw.motors[0].position == 89
+
+
+def test_power_up_positions_follow_the_hosts_rounding_rule(rig_path, tmp_path) -> None:
+    """A half step rounds away from zero (joint_steps), not to even as round() would."""
+    import yaml
+
+    from btfrig.planning.joint_steps import angle_to_steps
+    from btfrig.rig import load_rig
+    from btfrig_sim.rigmodel import power_up_steps, rig_model
+
+    data = yaml.safe_load(rig_path.read_text())
+    data["joints"]["S4"]["gear"] = {"driven_teeth": 3, "pinion_teeth": 128}  # 60 deg = 12.5 steps
+    path = tmp_path / "half-step.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    rig = load_rig(path)
+    assert power_up_steps(rig_model(rig))["A"] == angle_to_steps(rig.joints["S4"], 60) == 13

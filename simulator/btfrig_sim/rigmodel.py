@@ -14,6 +14,7 @@ from fractions import Fraction
 from pathlib import Path
 
 from btfrig import firmware_facts as facts
+from btfrig.planning.joint_steps import angle_to_steps, file_decimal
 from btfrig.rig import Rig, load_rig
 
 
@@ -66,8 +67,8 @@ def rig_model(rig: Rig | Path | str | None = None) -> RigModel:
         spd = joint.steps_per_degree
         lo = hi = None
         if joint.endstop is not None:
-            lo = math.floor(Fraction(str(joint.endstop.min_deg)) * spd)
-            hi = math.ceil(Fraction(str(joint.endstop.max_deg)) * spd)
+            lo = math.floor(file_decimal(joint.endstop.min_deg) * spd)
+            hi = math.ceil(file_decimal(joint.endstop.max_deg) * spd)
         axes.append(AxisModel(joint_id, joint.gcode_axis, joint.ramps_socket, spd, lo, hi, joint.invert_direction))
     axes.sort(key=lambda a: AXIS_ORDER.index(a.letter))
     return RigModel(rig, tuple(axes))
@@ -80,7 +81,8 @@ POWER_UP_DEG = {"X": 0, "Y": 0, "Z": 0, "A": 60}
 
 
 def power_up_steps(model: RigModel) -> dict[str, int]:
-    return {a.letter: round(Fraction(POWER_UP_DEG.get(a.letter, 0)) * a.steps_per_degree) for a in model.axes}
+    """The motors' power-up positions, by the host's one rounding rule (joint_steps)."""
+    return {a.letter: angle_to_steps(model.rig.joints[a.joint], POWER_UP_DEG.get(a.letter, 0)) for a in model.axes}
 
 
 def harness_settings(model: RigModel, *, start_steps: dict[str, int] | None = None,

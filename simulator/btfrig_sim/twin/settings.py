@@ -7,9 +7,9 @@ EEPROM is a `Settings` copy (None while blank).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from fractions import Fraction
 
 from btfrig import firmware_facts as facts
+from btfrig.planning.joint_steps import file_decimal, round_half_away
 from btfrig_sim.rigmodel import RigModel
 
 from .config import SHUTTER_MAX_ENTRIES
@@ -49,7 +49,8 @@ class Settings:
 
 
 def _udeg(value: float) -> int:
-    return int(round(Fraction(str(value)) * MICRO))
+    """A rig file number in micro-units, read as the decimal written there (as M208 sends it)."""
+    return round_half_away(file_decimal(value) * MICRO)
 
 
 def default_settings(model: RigModel) -> Settings:
