@@ -28,19 +28,7 @@ void report_shutter() {
 }
 
 bool check(char letter, const GcodeCommand& c, int64_t lo, int64_t hi) {
-    if (!c.has_value(letter)) return true;
-    const GcodeWord& w = c[letter];
-    if (w.micro % 1000000 == 0 && w.micro / 1000000 >= lo && w.micro / 1000000 <= hi) return true;
-    print(FS("Error:M241 "));
-    print_char(letter);
-    print(FS(" out of range ["));
-    print_int(lo);
-    print(FS(", "));
-    print_int(hi);
-    print(FS("]: "));
-    print_text(w.text, w.text_len);
-    println();
-    return false;
+    return !c.has_value(letter) || in_range(241, letter, c[letter], lo, hi, true);
 }
 
 void m241(const GcodeCommand& c) {
@@ -48,9 +36,10 @@ void m241(const GcodeCommand& c) {
     bool any = false;
     for (const char* l = kLetters; *l; ++l) any |= c.has_value(*l);
     if (!any) return report_shutter();
-    if (!check('C', c, 1000, 500000) || !check('R', c, 1, 10) || !check('G', c, 0, 65535) ||
+    if (!check('C', c, kCarrierHzMin, kCarrierHzMax) || !check('R', c, kFramesMin, kFramesMax) ||
+        !check('G', c, kGapMsMin, kGapMsMax) ||
         !check('N', c, 1, kShutterMaxEntries) || !check('I', c, 0, kShutterMaxEntries - 1) ||
-        !check('D', c, 1, 65535))
+        !check('D', c, kDurationUsMin, kDurationUsMax))
         return;
     if (c.has_value('I') != c.has_value('D')) return print_error(FS("M241: I and D go together"));
     ShutterSettings& t = g.settings.shutter;
