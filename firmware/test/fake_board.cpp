@@ -79,15 +79,15 @@ void run_blocks() {
 
 namespace hal {
 void serial_put(char c) { tx.push_back(c); }
+int serial_peek(uint8_t offset) {
+    if (offset >= rx.size()) return -1;
+    return static_cast<unsigned char>(rx[offset]);
+}
 int serial_get() {
     if (rx.empty()) return -1;
     const char c = rx.front();
     rx.pop_front();
     return static_cast<unsigned char>(c);
-}
-void serial_flush_rx() {
-    rx.clear();
-    emergency.reset();
 }
 bool serial_take_overflow() { return false; }
 uint32_t millis() { return clock_ms += ms_per_look; }
@@ -156,18 +156,9 @@ void erase_eeprom() { memset(eeprom, 0xFF, sizeof(eeprom)); }
 
 void send(const std::string& bytes) {
     for (char c : bytes) {
-        switch (emergency.feed(c)) {
-        case EmergencyParser::kKill:
-            g_blocks.clear();
-            events |= hal::kEventKill;
-            break;
-        case EmergencyParser::kQuickStop:
-            g_blocks.clear();
-            events |= hal::kEventQuickStop;
-            break;
-        default:
-            break;
-        }
+        const uint8_t found = emergency.feed(c);
+        if (found == EmergencyParser::kKill) g_blocks.clear();  // as the receive interrupt does
+        events |= found;
         rx.push_back(c);
     }
 }

@@ -33,3 +33,9 @@ TEST_CASE("the kill fires before the line ends") {
     for (char c : std::string("M112*")) seen |= p.feed(c);
     CHECK(seen == EmergencyParser::kKill);
 }
+
+TEST_CASE("an M410 line is only spotted here: the main loop verifies it before acting") {
+    // Spotted, whatever its checksum; machine.cpp's verify_quick_stops() decides.
+    CHECK(feed_all("N5 M410*0\n") == EmergencyParser::kQuickStop);
+    CHECK(feed_all("M410.5\n") == EmergencyParser::kQuickStop);
+}

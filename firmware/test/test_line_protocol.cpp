@@ -127,3 +127,48 @@ TEST_CASE("a line number at the top of the range does not overflow") {
     CHECK(frame(with_checksum("N-2147483648 G1 X1") + "\n", &state).status == LineStatus::kBadLineNumber);
     CHECK(state.last_n == INT32_MAX);
 }
+
+TEST_CASE("a line starting with N is a numbered line, its number well formed or not") {
+    LineState st;
+    st.last_n = 3;
+    // The digit after N damaged into ';': the rest is a comment, "N" is left.
+    CHECK(frame("N;4 G1 X1*20\n", &st).status == LineStatus::kNoChecksum);
+    CHECK(frame(with_checksum("N G1 X1") + "\n", &st).status == LineStatus::kBadLineNumber);
+    CHECK(frame(with_checksum("N") + "\n", &st).status == LineStatus::kBadLineNumber);
+    CHECK(frame(with_checksum("N-") + "\n", &st).status == LineStatus::kBadLineNumber);
+    CHECK(frame(with_checksum("NX4 G1") + "\n", &st).status == LineStatus::kBadLineNumber);
+    CHECK(st.last_n == 3);
+}
+
+TEST_CASE("the checksum is checked before the number") {
+    LineState st;
+    st.last_n = 3;
+    // A damaged line's number cannot be trusted: it is a checksum error, whatever it says.
+    CHECK(frame("N9 G1 X1*0\n", &st).status == LineStatus::kBadChecksum);
+    CHECK(frame("N3 G1 X1*0\n", &st).status == LineStatus::kBadChecksum);
+}
+
+TEST_CASE("a numbered line over 96 characters is a damaged line") {
+    LineState st;
+    CHECK(frame("N1 G1" + std::string(100, ' ') + "*1\n", &st).status == LineStatus::kBadChecksum);
+    CHECK(st.last_n == 0);
+}
+
+TEST_CASE("one of the last four lines again, same checksum, is a duplicate") {
+    LineState st;
+    for (int n = 1; n <= 6; ++n)
+        REQUIRE(frame(with_checksum("N" + std::to_string(n) + " G1 X" + std::to_string(n)) + "\n", &st).status ==
+                LineStatus::kCommand);
+    for (int n = 3; n <= 6; ++n)
+        CHECK(frame(with_checksum("N" + std::to_string(n) + " G1 X" + std::to_string(n)) + "\n", &st).status ==
+              LineStatus::kDuplicate);
+    CHECK(frame(with_checksum("N2 G1 X2") + "\n", &st).status == LineStatus::kBadLineNumber);    // too old
+    CHECK(frame(with_checksum("N6 G1 X60") + "\n", &st).status == LineStatus::kBadLineNumber);   // other text
+    CHECK(st.last_n == 6);
+    CHECK(frame(with_checksum("N7 G1 X7") + "\n", &st).status == LineStatus::kCommand);
+    // M110 starts afresh: no line before it is a duplicate any more.
+    CHECK(frame(with_checksum("N8 M110 N6") + "\n", &st).status == LineStatus::kCommand);
+    CHECK(frame(with_checksum("N6 G1 X6") + "\n", &st).status == LineStatus::kBadLineNumber);
+    CHECK(frame(with_checksum("N7 G1 X7") + "\n", &st).status == LineStatus::kCommand);
+    CHECK(frame(with_checksum("N7 G1 X7") + "\n", &st).status == LineStatus::kDuplicate);
+}

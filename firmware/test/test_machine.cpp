@@ -70,23 +70,92 @@ TEST_CASE_FIXTURE(Booted, "line numbers, checksums and resends") {
     CHECK(fake::count(0) == 18);
 }
 
-TEST_CASE_FIXTURE(Booted, "after a line error the rest of the receive buffer is dropped") {
-    CHECK(fake::run(numbered(5, "M114") + "M105\n") ==
-          "Error:Line Number is not Last Line Number+1, Last Line: 0\nResend: 1\nok\n");
+TEST_CASE_FIXTURE(Booted, "a line error costs that line only: the lines received after it are kept") {
+    CHECK(fake::run(numbered(5, "M114") + "M105\n" + numbered(1, "G1 X1")) ==
+          "Error:Line Number is not Last Line Number+1, Last Line: 0\nResend: 1\nok\n"
+          "ok T:0\nok\n");
+    CHECK(fake::count(0) == 9);
+    // A damaged line followed by good ones already in flight: each gets exactly one ok,
+    // the in-flight ones their own line error naming the same line to resend.
+    std::string bad = numbered(2, "G1 X2");
+    bad[bad.size() - 3] ^= 1;  // a checksum digit
+    CHECK(fake::run(bad + numbered(3, "G1 X3") + numbered(2, "G1 X2") + numbered(3, "G1 X3")) ==
+          "Error:checksum mismatch, Last Line: 1\nResend: 2\nok\n"
+          "Error:Line Number is not Last Line Number+1, Last Line: 1\nResend: 2\nok\n"
+          "ok\nok\n");
+    CHECK(fake::count(0) == 27);
+}
+
+TEST_CASE_FIXTURE(Booted, "a malformed line number is refused with a resend, never run") {
+    // The digit after N damaged into ';' leaves "N": not the command "N".
+    CHECK(fake::run("N0 M110 N0*125\n") == "ok\n");
+    const std::string refused = "Error:Line Number is not Last Line Number+1, Last Line: 0\nResend: 1\nok\n";
+    const std::string no_sum = "Error:No Checksum with line number, Last Line: 0\nResend: 1\nok\n";
+    CHECK(fake::run("N;1 G1 X1*99\n") == no_sum);
+    CHECK(fake::run("N\n") == no_sum);
+    CHECK(fake::run("N G1 X1*" + std::to_string(line_checksum("N G1 X1", "N G1 X1" + 7)) + "\n") == refused);
+    CHECK(fake::run("N-*" + std::to_string(line_checksum("N-", "N-" + 2)) + "\n") == refused);
+    CHECK(fake::count(0) == 0);
+    // A numbered line cut at 96 characters lost its checksum: resent, not refused for good.
+    CHECK(fake::run("N1 G1 X1" + std::string(100, ' ') + "*5\n") ==
+          "Error:checksum mismatch, Last Line: 0\nResend: 1\nok\n");
+    CHECK(fake::run(numbered(1, "G1 X1")) == "ok\n");
+    CHECK(fake::count(0) == 9);
+}
+
+TEST_CASE_FIXTURE(Booted, "a line received again is answered, never run twice") {
+    CHECK(fake::run(numbered(1, "G91") + numbered(2, "G1 X1")) == "ok\nok\n");
+    CHECK(fake::count(0) == 9);
+    // Its ok was lost and the host sends it again: answered, not moved again.
+    CHECK(fake::run(numbered(2, "G1 X1")) == "ok duplicate N2\n");
+    CHECK(fake::run(numbered(1, "G91")) == "ok duplicate N1\n");
+    CHECK(fake::count(0) == 9);
+    // The same number with other contents is not that line: a line error.
+    CHECK(fake::run(numbered(2, "G1 X5")) ==
+          "Error:Line Number is not Last Line Number+1, Last Line: 2\nResend: 3\nok\n");
+    CHECK(fake::run(numbered(3, "G1 X1") + numbered(3, "G1 X1") + numbered(4, "M114")) ==
+          "ok\nok duplicate N3\nX:2.0250 Y:0.0000 Z:0.0000 A:0.0000 Count X:18 Y:0 Z:0 A:0\nok\n");
+    // Older than the last four lines: a line error (the host has lost its place).
+    for (int n = 5; n <= 8; ++n) fake::run(numbered(n, "M400"));
+    CHECK(fake::run(numbered(3, "G1 X1")) ==
+          "Error:Line Number is not Last Line Number+1, Last Line: 8\nResend: 9\nok\n");
+    // M110 starts a new numbering: nothing before it counts as received.
+    CHECK(fake::run(numbered(9, "M110 N1")) == "ok\n");
+    CHECK(fake::run(numbered(1, "M114")) ==
+          "Error:Line Number is not Last Line Number+1, Last Line: 1\nResend: 2\nok\n");
+    CHECK(fake::count(0) == 18);
+}
+
+TEST_CASE_FIXTURE(Booted, "M410 acts only once its line verifies") {
+    // "N2 M400" with one bit flipped into "M410": its checksum no longer matches, so the
+    // move before it is not stopped; the line is resent and runs as M400.
+    std::string damaged = numbered(2, "M400");
+    damaged[damaged.find("M400") + 2] = '1';
+    // (A line error is answered when the line is read, a queued command when it has run.)
+    CHECK(fake::run(numbered(1, "G1 X10") + damaged) ==
+          "Error:checksum mismatch, Last Line: 1\nResend: 2\nok\nok\n");
+    CHECK(fake::count(0) == 89);
+    // A verified M410 behind the wrong line number does not act either.
+    CHECK(fake::run(numbered(2, "M400") + numbered(3, "G1 X20") + numbered(5, "M410")) ==
+          "Error:Line Number is not Last Line Number+1, Last Line: 3\nResend: 4\nok\nok\nok\n");
+    CHECK(fake::count(0) == 178);
+    CHECK(fake::run(numbered(4, "G1 X30") + numbered(5, "M410")) == "ok\n");
+    CHECK(fake::count(0) == 178);  // the queued move was dropped before it ran
+    CHECK_FALSE(machine::stopped());
 }
 
 TEST_CASE_FIXTURE(Booted, "unknown and malformed commands answer and move nothing") {
     CHECK(fake::run("M9999\n") == "echo:Unknown command: \"M9999\"\nok\n");
     CHECK(fake::run("hello there\n") == "echo:Unknown command: \"hello there\"\nok\n");
-    CHECK(fake::run("G1 Xabc\n") == "Error:Bad number for X: \"abc\"\nok\n");
-    CHECK(fake::run("G1 X5 Y1.2.3\n") == "Error:Bad number for Y: \"1.2.3\"\nok\n");
-    CHECK(fake::run(std::string(100, 'M') + "\n") == "Error:Line too long\nok\n");
+    CHECK(fake::run("G1 Xabc\n") == "echo:Refused: Bad number for X: \"abc\"\nok\n");
+    CHECK(fake::run("G1 X5 Y1.2.3\n") == "echo:Refused: Bad number for Y: \"1.2.3\"\nok\n");
+    CHECK(fake::run(std::string(100, 'M') + "\n") == "echo:Refused: Line too long\nok\n");
     CHECK(fake::count(0) == 0);
 }
 
 TEST_CASE_FIXTURE(Booted, "soft limits refuse a move outside travel") {
-    CHECK(fake::run("G1 X90\n") == "Error:Out of travel: X 90 not in [-80, 80]\nok\n");
-    CHECK(fake::run("G1 A5\n") == "Error:Out of travel: A 5 not in [10, 160]\nok\n");
+    CHECK(fake::run("G1 X90\n") == "echo:Refused: Out of travel: X 90 not in [-80, 80]\nok\n");
+    CHECK(fake::run("G1 A5\n") == "echo:Refused: Out of travel: A 5 not in [10, 160]\nok\n");
     CHECK(fake::count(0) == 0);
     CHECK(fake::run("M211 S0\n") ==
           "echo:Soft endstops: Off Min: X-80 Y-80 Z-370 A10 Max: X80 Y80 Z370 A160\nok\n");
@@ -150,7 +219,7 @@ TEST_CASE_FIXTURE(Booted, "G28 without letters homes X, Y, A and says Z is not h
 
 TEST_CASE_FIXTURE(Booted, "homing Z needs P") {
     CHECK(fake::run("G28 Z\n") ==
-          "Error:Z has no endstop; use G28 Z P to take the present position as zero\nok\n");
+          "echo:Refused: Z has no endstop; use G28 Z P to take the present position as zero\nok\n");
     fake::run("M211 S0\nG1 Z5\n");
     CHECK(fake::count(2) == 44);
     CHECK(fake::run("G28 Z P\n") == "ok\n");
@@ -181,7 +250,7 @@ TEST_CASE_FIXTURE(Booted, "M240 fires the shutter and counts it") {
           "echo:Shutter:2 C38400 R2 G63 T2000,27830,390,1580,410,3580,400\nok\n");
     CHECK(fake::run("M241 N2 I1 D1000 G70\nM241\n") ==
           "ok\necho:Shutter:2 C38400 R2 G70 T2000,1000\nok\n");
-    CHECK(fake::run("M241 R0\n") == "Error:M241 R out of range [1, 10]: 0\nok\n");
+    CHECK(fake::run("M241 R0\n") == "echo:Refused: M241 R out of range [1, 10]: 0\nok\n");
 }
 
 TEST_CASE_FIXTURE(Booted, "M355 switches the light") {
@@ -196,8 +265,8 @@ TEST_CASE_FIXTURE(Booted, "gear and microsteps set the ratio") {
     CHECK(fake::run("M730 A\n") == "echo:M730 A S200 T120 P9\nok\n");
     fake::run("M730 A T60 P9\nM350 X8\n");
     CHECK(fake::run("M92\n") == "echo:M92 X4.444444 Y8.888889 Z8.888889 A59.259259\nok\n");
-    CHECK(fake::run("M350 X0\n") == "Error:M350 X out of range [1, 256]: 0\nok\n");
-    CHECK(fake::run("M730 X Y S1\n") == "Error:M730 takes one axis letter\nok\n");
+    CHECK(fake::run("M350 X0\n") == "echo:Refused: M350 X out of range [1, 256]: 0\nok\n");
+    CHECK(fake::run("M730 X Y S1\n") == "echo:Refused: M730 takes one axis letter\nok\n");
 }
 
 TEST_CASE_FIXTURE(Booted, "settings survive M500, M502, M501; a corrupt EEPROM is refused") {
@@ -213,7 +282,7 @@ TEST_CASE_FIXTURE(Booted, "settings survive M500, M502, M501; a corrupt EEPROM i
     fake::erase_eeprom();
     fake::take_output();
     CHECK(fake::run("M501\n") ==
-          "Error:EEPROM settings invalid (magic, version or CRC); kept the current settings\nok\n");
+          "echo:Refused: EEPROM settings invalid (magic, version or CRC); kept the current settings\nok\n");
 }
 
 TEST_CASE_FIXTURE(Booted, "M503 replayed reproduces the settings") {
@@ -243,7 +312,7 @@ TEST_CASE_FIXTURE(Booted, "M503 replayed reproduces the settings") {
 }
 
 TEST_CASE_FIXTURE(Booted, "M208 keeps minima below maxima") {
-    CHECK(fake::run("M208 X-90\n") == "Error:M208: X minimum must be below maximum\nok\n");
+    CHECK(fake::run("M208 X-90\n") == "echo:Refused: M208: X minimum must be below maximum\nok\n");
     CHECK(machine::settings().axis[0].soft_max_udeg == 80000000);
     CHECK(fake::run("M208\n") ==
           "echo:M208 S1 X-80 Y-80 Z-370 A10\necho:M208 X80 Y80 Z370 A160\nok\n");
@@ -301,8 +370,8 @@ TEST_CASE_FIXTURE(Booted, "the stopped state still answers reports") {
 }
 
 TEST_CASE_FIXTURE(Booted, "F must be positive") {
-    CHECK(fake::run("G1 X1 F0\n") == "Error:Bad value for F: \"0\"\nok\n");
-    CHECK(fake::run("G1 X1 F-5\n") == "Error:Bad value for F: \"-5\"\nok\n");
+    CHECK(fake::run("G1 X1 F0\n") == "echo:Refused: Bad value for F: \"0\"\nok\n");
+    CHECK(fake::run("G1 X1 F-5\n") == "echo:Refused: Bad value for F: \"-5\"\nok\n");
     CHECK(fake::count(0) == 0);
 }
 

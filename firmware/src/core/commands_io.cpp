@@ -31,7 +31,7 @@ bool check(char letter, const GcodeCommand& c, int64_t lo, int64_t hi) {
     if (!c.has_value(letter)) return true;
     const GcodeWord& w = c[letter];
     if (w.micro % 1000000 == 0 && w.micro / 1000000 >= lo && w.micro / 1000000 <= hi) return true;
-    print(FS("Error:M241 "));
+    print_refusal(FS("M241 "));
     print_char(letter);
     print(FS(" out of range ["));
     print_int(lo);
@@ -52,7 +52,7 @@ void m241(const GcodeCommand& c) {
         !check('N', c, 1, kShutterMaxEntries) || !check('I', c, 0, kShutterMaxEntries - 1) ||
         !check('D', c, 1, 65535))
         return;
-    if (c.has_value('I') != c.has_value('D')) return print_error(FS("M241: I and D go together"));
+    if (c.has_value('I') != c.has_value('D')) return print_refusal(FS("M241: I and D go together\n"));
     ShutterSettings& t = g.settings.shutter;
     if (c.has_value('C')) t.carrier_hz = static_cast<uint32_t>(c.integer('C'));
     if (c.has_value('R')) t.frames = static_cast<uint8_t>(c.integer('R'));

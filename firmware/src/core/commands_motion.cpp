@@ -7,10 +7,10 @@ namespace machine_detail {
 
 namespace {
 
-// "Error:Out of travel: X 90 not in [-80, 80]"
+// "echo:Refused: Out of travel: X 90 not in [-80, 80]"
 void out_of_travel(uint8_t axis, int64_t target) {
     const AxisSettings& a = g.settings.axis[axis];
-    print(FS("Error:Out of travel: "));
+    print_refusal(FS("Out of travel: "));
     print_char(kAxisLetters[axis]);
     print_char(' ');
     print_micro(target);
@@ -22,7 +22,7 @@ void out_of_travel(uint8_t axis, int64_t target) {
 }
 
 void bad_value(char letter, const GcodeWord& w) {
-    print(FS("Error:Bad value for "));
+    print_refusal(FS("Bad value for "));
     print_char(letter);
     print(FS(": \""));
     print_text(w.text, w.text_len);

@@ -7,13 +7,13 @@ namespace machine_detail {
 
 namespace {
 
-// "Error:M350 X out of range [1, 256]: 0"
+// "echo:Refused: M350 X out of range [1, 256]: 0"
 bool in_range(uint16_t code, char letter, const GcodeWord& w, int64_t lo, int64_t hi,
               bool integer) {
     const bool whole = !integer || w.micro % 1000000 == 0;
     const int64_t v = integer ? w.micro / 1000000 : w.micro;
     if (whole && v >= lo && v <= hi) return true;
-    print(FS("Error:M"));
+    print_refusal(FS("M"));
     print_int(code);
     print_char(' ');
     print_char(letter);
@@ -178,12 +178,12 @@ void m730(const GcodeCommand& c) {
     int8_t axis = -1;
     for (uint8_t i = 0; i < kAxes; ++i) {
         if (!c.has(kAxisLetters[i])) continue;
-        if (axis >= 0) return print_error(FS("M730 takes one axis letter"));
+        if (axis >= 0) return print_refusal(FS("M730 takes one axis letter\n"));
         axis = static_cast<int8_t>(i);
     }
     const bool setting = c.has_value('S') || c.has_value('T') || c.has_value('P');
     if (axis < 0) {
-        if (setting) return print_error(FS("M730 needs an axis letter: M730 A S200 T120 P9"));
+        if (setting) return print_refusal(FS("M730 needs an axis letter: M730 A S200 T120 P9\n"));
         for (uint8_t i = 0; i < kAxes; ++i) report_m730(i);
         return;
     }
@@ -211,7 +211,7 @@ void m208(const GcodeCommand& c) {
         const AxisSettings& a = g.settings.axis[i];
         if (a.soft_min_udeg < a.soft_max_udeg) continue;
         g.settings = before;
-        print(FS("Error:M208: "));
+        print_refusal(FS("M208: "));
         print_char(kAxisLetters[i]);
         print(FS(" minimum must be below maximum\n"));
         return;
@@ -241,7 +241,7 @@ void load() {
     hal::eeprom_read(0, image, kSettingsImageSize);
     Settings s;
     if (!settings_from_image(image, &s))
-        return print_error(FS("EEPROM settings invalid (magic, version or CRC); kept the current settings"));
+        return print_refusal(FS("EEPROM settings invalid (magic, version or CRC); kept the current settings\n"));
     apply(s);
     print_echo(FS("Settings loaded"));
 }
@@ -296,7 +296,7 @@ bool run_settings(const GcodeCommand& c) {
         if (!any_axis(c)) {
             report_axes(731, &AxisSettings::home_udeg, true);
         } else if (c.has('Z')) {
-            print_error(FS("M731: Z has no endstop"));
+            print_refusal(FS("M731: Z has no endstop\n"));
         } else {
             set_axes(c, 731, &AxisSettings::home_udeg, -2000000000LL, 2000000000LL);
         }

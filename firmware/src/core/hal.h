@@ -9,8 +9,9 @@ namespace hal {
 void serial_put(char c);
 // Serial receive: next byte from the receive ring, or -1 when it is empty.
 int serial_get();
-// Drop everything still in the receive ring (after a line error, as Marlin does).
-void serial_flush_rx();
+// The byte `offset` places after the next one serial_get() would return, without taking
+// it; -1 past the last byte received.
+int serial_peek(uint8_t offset);
 // True (once) if the receive ring overflowed since the last call: bytes were lost.
 bool serial_take_overflow();
 
@@ -19,7 +20,8 @@ uint32_t millis();
 // Kick the watchdog; called from every wait loop.
 void watchdog_kick();
 
-// Events raised in interrupts: the emergency parser (M112, M410) and the end-stops.
+// Events raised in interrupts: the emergency parser (M112 has already stopped motion and
+// the shutter; M410 is a line still to verify) and the end-stops.
 enum Event : uint8_t { kEventKill = 1, kEventQuickStop = 2, kEventEndstop = 4 };
 // Returns and clears the pending events; *endstop_axis gets the axis that hit.
 uint8_t take_events(uint8_t* endstop_axis);

@@ -75,7 +75,7 @@ void run_homing(const GcodeCommand& c) {
         if (c.has(kAxisLetters[i])) mask |= 1 << i;
     for (uint8_t i = 0; i < kAxes; ++i) {
         if (!(mask & (1 << i)) || rig_defaults::kHasEndstop[i] || c.has('P')) continue;
-        print(FS("Error:"));
+        print_refusal(FS(""));
         print_char(kAxisLetters[i]);
         print(FS(" has no endstop; use G28 "));
         print_char(kAxisLetters[i]);

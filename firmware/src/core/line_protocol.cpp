@@ -87,7 +87,6 @@ static bool m110_number(const char* cmd, int32_t* n) {
 }
 
 LineStatus frame_line(char* line, bool too_long, LineState* state, const char** command) {
-    if (too_long) return LineStatus::kTooLong;
     char* p = line;
     while (is_space(*p)) ++p;
 
@@ -96,16 +95,9 @@ LineStatus frame_line(char* line, bool too_long, LineState* state, const char** 
         if (*q == '*') star = q;
     }
 
-    if (*p == 'N' && (is_digit(p[1]) || (p[1] == '-' && is_digit(p[2])))) {
-        const char* q = p + 1;
-        int32_t n = 0;
-        read_int(&q, &n);
-        char* rest = const_cast<char*>(q);
-        const char* first = rest;
-        while (is_space(*first)) ++first;
-        const bool m110 = is_m110(first);
-        // 64-bit: after M110 N2147483647 the next number would overflow an int32.
-        if (!m110 && n != static_cast<int64_t>(state->last_n) + 1) return LineStatus::kBadLineNumber;
+    if (*p == 'N') {
+        // Its checksum lies past the cut: a numbered line too long is a damaged line.
+        if (too_long) return LineStatus::kBadChecksum;
         if (!star) return LineStatus::kNoChecksum;
         const char* cs_text = star + 1;
         while (is_space(*cs_text)) ++cs_text;
@@ -114,19 +106,44 @@ LineStatus frame_line(char* line, bool too_long, LineState* state, const char** 
         if (!read_int(&after, &cs)) return LineStatus::kBadChecksum;
         while (is_space(*after)) ++after;
         if (*after || cs != line_checksum(line, star)) return LineStatus::kBadChecksum;
+        const char* q = p + 1;
+        int32_t n = 0;
+        if (!read_int(&q, &n)) return LineStatus::kBadLineNumber;  // "N;...", "N G1", "N*cs"
+        char* rest = const_cast<char*>(q);
+        const char* first = rest;
+        while (is_space(*first)) ++first;
         *star = 0;
-        char* cmd = strip_parens(rest);
-        int32_t m110_n = n;
-        if (m110) m110_number(cmd, &m110_n);
-        state->last_n = m110_n;
-        *command = cmd;  // may be empty: a numbered line always gets its ok
-        return LineStatus::kCommand;
+        if (is_m110(first)) {
+            char* cmd = strip_parens(rest);
+            m110_number(cmd, &n);
+            state->last_n = n;
+            state->recent_mask = 0;
+            *command = cmd;
+            return LineStatus::kCommand;
+        }
+        // 64-bit: after M110 N2147483647 the next number would overflow an int32.
+        const int64_t behind = static_cast<int64_t>(state->last_n) - n;
+        const uint8_t slot = static_cast<uint8_t>(n) & 3;
+        if (behind == -1) {
+            state->last_n = n;
+            state->recent_sum[slot] = static_cast<uint8_t>(cs);
+            state->recent_mask |= static_cast<uint8_t>(1 << slot);
+            *command = strip_parens(rest);  // may be empty: a numbered line always gets its ok
+            return LineStatus::kCommand;
+        }
+        if (behind >= 0 && behind < 4 && (state->recent_mask >> slot & 1) && state->recent_sum[slot] == cs)
+            return LineStatus::kDuplicate;
+        return LineStatus::kBadLineNumber;
     }
+    if (too_long) return LineStatus::kTooLong;
     if (star) return LineStatus::kNoLineNumber;
     char* cmd = strip_parens(p);
     if (!*cmd) return LineStatus::kEmpty;
     int32_t n = 0;
-    if (is_m110(cmd) && m110_number(cmd, &n)) state->last_n = n;
+    if (is_m110(cmd) && m110_number(cmd, &n)) {
+        state->last_n = n;
+        state->recent_mask = 0;
+    }
     *command = cmd;
     return LineStatus::kCommand;
 }

@@ -1,9 +1,10 @@
 // The serial line protocol (Marlin's): framing, comments, line numbers, checksums.
 //
-// LineReader collects bytes into lines: a line ends at '\n' or '\r', a ';' comment runs
-// to the end of the line, and at most kMaxLine characters are kept. frame_line() then
-// checks the optional "N<n> ... *<cs>" envelope against the last line number, strips
-// "( )" comments and returns the bare command. Both are pure and tested natively.
+// LineReader collects bytes into lines: a line ends at '\n' or '\r', a ';'
+// comment runs to the end of the line, and at most kMaxLine characters are kept.
+// frame_line() then checks the optional "N<n> ... *<cs>" envelope against the last line
+// number, strips "( )" comments and returns the bare command. Both are pure and tested
+// natively. The rules are in docs/firmware-protocol.md ("Line protocol").
 #pragma once
 #include <stdint.h>
 
@@ -28,7 +29,8 @@ private:
 enum class LineStatus : uint8_t {
     kEmpty,            // nothing but spaces and comments: ignored, no reply
     kCommand,          // *command is the bare command
-    kTooLong,          // Error:Line too long
+    kDuplicate,        // a numbered line already received again: answered, not run
+    kTooLong,          // a plain line over kMaxLine: refused (a numbered one: kBadChecksum)
     kBadLineNumber,    // Error:Line Number is not Last Line Number+1, Last Line: n
     kBadChecksum,      // Error:checksum mismatch, Last Line: n
     kNoChecksum,       // Error:No Checksum with line number, Last Line: n
@@ -36,11 +38,19 @@ enum class LineStatus : uint8_t {
 };
 
 struct LineState {
-    int32_t last_n = 0;  // the last accepted line number (M110 sets it)
+    int32_t last_n = 0;       // the last accepted line number (M110 sets it)
+    // The checksums of the last four accepted numbered lines (slot n & 3) and which
+    // slots hold one: a line that comes again, same number and checksum, is a duplicate.
+    uint8_t recent_sum[4] = {};
+    uint8_t recent_mask = 0;
 };
 
 // Frames one line from LineReader (modified in place). On kCommand, *command points
 // into `line`. Updates state.last_n for accepted numbered lines and for M110.
+// A line whose first character (after spaces) is 'N' is a numbered line: its checksum is
+// checked first (nothing in a damaged line can be trusted, its number included), then
+// its number: last + 1 is accepted; one of the last four accepted lines, with the same
+// checksum, is kDuplicate; anything else, a malformed number included, kBadLineNumber.
 LineStatus frame_line(char* line, bool too_long, LineState* state, const char** command);
 
 // XOR of the bytes in [begin, end): the checksum hosts append after '*'.

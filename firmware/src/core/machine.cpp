@@ -20,9 +20,14 @@ LineState lines;
 char queue[kCommandQueue][kMaxLine + 1];
 uint8_t queue_head = 0;
 uint8_t queue_count = 0;
-// M410s seen by the receive interrupt whose lines the main loop has not read yet:
-// lines received before them are dropped unanswered, like the queue.
-uint8_t quick_stops_ahead = 0;
+// M410 lines the receive interrupt has spotted and the main loop has not taken yet;
+// verify_quick_stops() acts on each once its line has arrived and verified.
+uint8_t m410_pending = 0;
+uint16_t lines_taken = 0;   // lines take_line() has had, empty ones included
+// The line (by lines_taken) whose M410 has already acted while it waited in the receive
+// ring: lines before it are dropped unanswered, like the queue.
+uint16_t stopped_line = 0;
+bool stopped_ahead = false;
 uint32_t busy_last = 0;
 
 void clear_queue() { queue_count = 0; }
@@ -47,14 +52,41 @@ void quick_stop() {
     ++g.abort_epoch;
 }
 
+bool is_code(const char* cmd, const char* code) {
+    const size_t n = strlen(code);
+    return strncmp(cmd, code, n) == 0 && !(cmd[n] >= '0' && cmd[n] <= '9') && cmd[n] != '.';
+}
+
+// An M410 acts only once its line verifies: frames every line waiting in the receive
+// ring on copies of the reader and the line state, exactly as take_line() will frame
+// them, and quick-stops at a waiting line that frames as an M410 command. So a line
+// damaged into "M410" (a bit flipped in "N401 M400") never stops anything.
+void verify_quick_stops() {
+    LineReader r = reader;  // it may hold the start of the next line
+    LineState s = lines;
+    uint16_t index = lines_taken;
+    for (uint8_t i = 0;; ++i) {
+        const int c = hal::serial_peek(i);
+        if (c < 0) return;
+        if (!r.feed(static_cast<char>(c))) continue;
+        const char* cmd = nullptr;
+        const bool verified = frame_line(r.line(), r.too_long(), &s, &cmd) == LineStatus::kCommand &&
+                              is_code(cmd, "M410");
+        if (verified && !(stopped_ahead && static_cast<int16_t>(index - stopped_line) <= 0)) {
+            quick_stop();
+            stopped_line = index;
+            stopped_ahead = true;
+        }
+        ++index;
+    }
+}
+
 void handle_events() {
     uint8_t axis = 0;
     const uint8_t events = hal::take_events(&axis);
     if (events & hal::kEventKill) kill();
-    if (events & hal::kEventQuickStop) {
-        ++quick_stops_ahead;
-        quick_stop();
-    }
+    if (events & hal::kEventQuickStop) ++m410_pending;
+    if (m410_pending) verify_quick_stops();
     if (events & hal::kEventEndstop) {
         hal::stepper_quick_stop();
         sync_to_steppers();
@@ -77,54 +109,68 @@ void idle() {
     hal::stepper_wake();
 }
 
+// A line error costs that line only: the receive ring is kept (Marlin flushes it, so
+// good lines already received were lost and had to be resent too, and a host keeping
+// more than one line in flight lost count of its oks), and the line gets its one ok.
 void reply_line_error(FlashStr what) {
     print(FS("Error:"));
     print(what);
     print(FS(", Last Line: "));
     print_int(lines.last_n);
-    println();
-    hal::serial_flush_rx();
-    print(FS("Resend: "));
+    print(FS("\nResend: "));
     print_int(static_cast<int64_t>(lines.last_n) + 1);
-    println();
-    print(FS("ok\n"));
-}
-
-bool is_code(const char* cmd, const char* code) {
-    const size_t n = strlen(code);
-    return strncmp(cmd, code, n) == 0 && !(cmd[n] >= '0' && cmd[n] <= '9') && cmd[n] != '.';
+    print(FS("\nok\n"));
 }
 
 // What the receive interrupt's emergency parser made of this line: every byte passed
 // through it on arrival, so running the same parser over the line tells whether the
-// line's M112/M410 has already acted.
-EmergencyParser::Result caught_on_arrival(const char* line) {
+// line's M112 has already acted, and whether it was spotted as an M410 line.
+uint8_t caught_on_arrival(const char* line) {
     EmergencyParser p;
     uint8_t result = EmergencyParser::kNone;
     while (*line) result |= p.feed(*line++);
-    return static_cast<EmergencyParser::Result>(result | p.feed('\n'));
+    return result | p.feed('\n');
 }
+
+void enqueue(const char* cmd) {
+    const uint8_t slot = (queue_head + queue_count) % kCommandQueue;
+    strncpy(queue[slot], cmd, kMaxLine);
+    queue[slot][kMaxLine] = 0;
+    ++queue_count;
+}
+
+// A queued duplicate: kDuplicateMark, then the line's number as it was written.
+constexpr char kDuplicateMark = 1;
 
 void take_line() {
     handle_events();  // so an emergency's reply comes before this line's
-    const EmergencyParser::Result caught = caught_on_arrival(reader.line());
+    const uint8_t caught = caught_on_arrival(reader.line());
+    if ((caught & EmergencyParser::kQuickStop) && m410_pending) --m410_pending;
+    const int16_t to_stop = static_cast<int16_t>(lines_taken++ - stopped_line);
     const char* cmd = nullptr;
-    if (quick_stops_ahead) {
-        if (!(caught & EmergencyParser::kQuickStop)) {
-            // Received before the M410: dropped unanswered like the queue, but its line
-            // number still counts, so the host's numbering stays in step.
-            frame_line(reader.line(), reader.too_long(), &lines, &cmd);
-            return;
-        }
-        --quick_stops_ahead;  // the M410's own line: framed and answered as usual
+    if (stopped_ahead && to_stop < 0) {
+        // Received before an M410 that has acted: dropped unanswered like the queue, but
+        // its line number still counts, so the host's numbering stays in step.
+        frame_line(reader.line(), reader.too_long(), &lines, &cmd);
+        return;
     }
+    const bool stopped_early = stopped_ahead && to_stop == 0;  // that M410's own line
+    if (stopped_early) stopped_ahead = false;
     switch (frame_line(reader.line(), reader.too_long(), &lines, &cmd)) {
     case LineStatus::kEmpty:
         return;
     case LineStatus::kTooLong:
-        print_error(FS("Line too long"));
-        print(FS("ok\n"));
+        print_refusal(FS("Line too long\nok\n"));
         return;
+    case LineStatus::kDuplicate: {
+        // Answered in its turn (after the lines queued before it), never run again.
+        char mark[12] = {kDuplicateMark};
+        const char* p = reader.line();
+        while (*p == ' ' || *p == '\t') ++p;
+        for (uint8_t i = 1; i < sizeof(mark) - 1 && (*++p == '-' || (*p >= '0' && *p <= '9')); ++i) mark[i] = *p;
+        enqueue(mark);
+        return;
+    }
     case LineStatus::kBadLineNumber:
         reply_line_error(FS("Line Number is not Last Line Number+1"));
         return;
@@ -141,21 +187,18 @@ void take_line() {
         break;
     }
     // Emergency codes never wait in the queue: the receive interrupt has already acted
-    // (or, if it missed them, they act now), and they are answered at once.
+    // (or, if it could not, they act now), and they are answered at once.
     if (is_code(cmd, "M112")) {
         if (!(caught & EmergencyParser::kKill)) kill();
         print(FS("ok\n"));
         return;
     }
     if (is_code(cmd, "M410")) {
-        if (!(caught & EmergencyParser::kQuickStop)) quick_stop();
+        if (!stopped_early) quick_stop();
         print(FS("ok\n"));
         return;
     }
-    const uint8_t slot = (queue_head + queue_count) % kCommandQueue;
-    strncpy(queue[slot], cmd, kMaxLine);
-    queue[slot][kMaxLine] = 0;
-    ++queue_count;
+    enqueue(cmd);
 }
 
 bool allowed_when_stopped(const GcodeCommand& c) {
@@ -191,6 +234,12 @@ bool run_general(const GcodeCommand& c) {
 }
 
 void execute(const char* cmd) {
+    if (*cmd == kDuplicateMark) {
+        print(FS("ok duplicate N"));
+        print(cmd + 1);
+        println();
+        return;
+    }
     if (!*cmd) {  // a numbered empty line
         print(FS("ok\n"));
         return;
@@ -198,7 +247,7 @@ void execute(const char* cmd) {
     GcodeCommand c;
     const ParseResult r = parse_gcode(cmd, &c);
     if (r.status == ParseStatus::kBadNumber) {
-        print(FS("Error:Bad number for "));
+        print_refusal(FS("Bad number for "));
         print_char(r.bad_letter);
         print(FS(": \""));
         print_text(r.bad_text, r.bad_len);
@@ -206,7 +255,7 @@ void execute(const char* cmd) {
         return;
     }
     if (r.status == ParseStatus::kBadWord) {
-        print(FS("Error:Bad word: \""));
+        print_refusal(FS("Bad word: \""));
         print_text(r.bad_text, r.bad_len);
         print(FS("\"\nok\n"));
         return;
@@ -315,6 +364,11 @@ void print_error(FlashStr what) {
     println();
 }
 
+void print_refusal(FlashStr what) {
+    print(FS("echo:Refused: "));
+    print(what);
+}
+
 void print_echo(FlashStr what) {
     print(FS("echo:"));
     print(what);
@@ -344,7 +398,9 @@ void boot(FlashStr reset_cause) {
     reader.reset();
     lines = LineState();
     queue_count = 0;
-    quick_stops_ahead = 0;
+    m410_pending = 0;
+    lines_taken = 0;
+    stopped_ahead = false;
     g.feed_udeg_min = kDefaultFeedUdegMin;
     uint8_t image[kSettingsImageSize];
     hal::eeprom_read(0, image, kSettingsImageSize);
@@ -364,8 +420,8 @@ void poll() {
         if (reader.feed(static_cast<char>(c))) take_line();
     }
     if (hal::serial_take_overflow()) {
-        quick_stops_ahead = 0;  // the M410 line itself may be among the lost bytes
-        print_error(FS("Serial receive overflow, bytes lost"));
+        m410_pending = 0;  // the M410 line itself may be among the lost bytes
+        print_echo(FS("Serial receive overflow, bytes lost"));
     }
     if (queue_count) {
         char cmd[kMaxLine + 1];

@@ -57,6 +57,10 @@ void enter_stopped();
 
 void print_error(FlashStr what);     // "Error:<what>\n"
 void print_echo(FlashStr what);      // "echo:<what>\n"
+// A refusal: the command is not run, nothing changes, the rig is not stopped. Marlin's
+// hosts (OctoPrint) take "Error:" for a halt, so refusals go out as "echo:Refused: <what>"
+// (no newline: the caller ends the line), like Marlin's `echo:Unknown command: "X"`.
+void print_refusal(FlashStr what);
 void print_text(const char* text, uint8_t len);
 int8_t axis_index(char letter);      // 'X' -> 0 ... 'A' -> 3, else -1
 float deg(int64_t micro);            // micro-units -> float degrees

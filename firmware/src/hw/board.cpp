@@ -18,8 +18,10 @@ void board_io_init() {
 }
 
 void board_emergency(uint8_t event) {
-    stepper_halt();
-    if (event == hal::kEventKill) ir_halt();
+    if (event == hal::kEventKill) {
+        stepper_halt();
+        ir_halt();
+    }
     events |= event;
 }
 
@@ -44,9 +46,18 @@ uint8_t take_events(uint8_t* axis) {
 
 void watchdog_kick() { wdt_reset(); }
 
+// PORTH also holds the IR LED (PH3, driven by Timer4's OC4A). PORTH sits above the
+// SBI/CBI range, so a bit write is a read-modify-write: done with interrupts off, and
+// with PH3's latch written low (its idle level: OC4A drives the pin, the latch is never
+// meant to be high). Copying back a latch bit that read high would, in simavr 1.6 (which
+// re-drives every output pin from its latch on any PORTH write), put a short pulse on
+// the IR LED that the camera could take for a frame.
 void light_set(bool on) {
-    if (on) LIGHT_PORT |= _BV(LIGHT_BIT);
-    else LIGHT_PORT &= ~_BV(LIGHT_BIT);
+    static_assert(&LIGHT_PORT == &IR_PORT, "light and IR share PORTH");
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        const uint8_t rest = LIGHT_PORT & static_cast<uint8_t>(~(_BV(LIGHT_BIT) | _BV(IR_BIT)));
+        LIGHT_PORT = on ? static_cast<uint8_t>(rest | _BV(LIGHT_BIT)) : rest;
+    }
 }
 
 void eeprom_read(uint16_t address, void* data, uint16_t size) {

@@ -2,8 +2,9 @@
 //
 // Transmit runs from the UDRE interrupt rather than by polling: simavr 1.6 stops
 // raising UDRE0 for polled writes once the transmitter has been re-enabled. The
-// receive interrupt also feeds the emergency parser, so M112 and M410 act at once even
-// while the command queue is full and the main loop is not reading.
+// receive interrupt also feeds the emergency parser, so M112 (at once) and M410 (once
+// its line has verified) act even while the command queue is full and the main loop is
+// not reading. The ring is never flushed: a line error costs only the damaged line.
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <util/atomic.h>
@@ -36,16 +37,8 @@ void serial_init() {
 
 ISR(USART0_RX_vect) {
     const uint8_t c = UDR0;
-    switch (emergency.feed(static_cast<char>(c))) {
-    case EmergencyParser::kKill:
-        board_emergency(hal::kEventKill);
-        break;
-    case EmergencyParser::kQuickStop:
-        board_emergency(hal::kEventQuickStop);
-        break;
-    default:
-        break;
-    }
+    const uint8_t found = emergency.feed(static_cast<char>(c));
+    if (found) board_emergency(found == EmergencyParser::kKill ? hal::kEventKill : hal::kEventQuickStop);
     const uint8_t next = (rx_head + 1) & (kRxSize - 1);
     if (next == rx_tail) {
         rx_overflow = true;
@@ -83,18 +76,18 @@ void serial_put(char c) {
     }
 }
 
+int serial_peek(uint8_t offset) {
+    const uint8_t head = rx_head;
+    const uint8_t at = (rx_tail + offset) & (kRxSize - 1);
+    if (offset >= ((head - rx_tail) & (kRxSize - 1))) return -1;
+    return rx_buf[at];
+}
+
 int serial_get() {
     if (rx_head == rx_tail) return -1;
     const uint8_t c = rx_buf[rx_tail];
     rx_tail = (rx_tail + 1) & (kRxSize - 1);
     return c;
-}
-
-void serial_flush_rx() {
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        rx_tail = rx_head;
-        emergency.reset();
-    }
 }
 
 bool serial_take_overflow() {
