@@ -18,11 +18,12 @@ SCRIPTS = sorted((Path(__file__).parent / "conformance").glob("*.gcode"))
 # Lines each transcript must contain, worked out from docs/firmware-protocol.md.
 EXPECTED = {
     "moves": ["    X:10.0125 Y:0.0000 Z:0.0000 A:19.9969 Count X:89 Y:0 Z:0 A:2370",
-              '    Error:Bad number for X: "abc"'],
+              '    echo:Refused: Bad number for X: "abc"'],
     "shutter_light": ["    echo:Shutter:0 C38400 R2 G63 T2000,27830,390,1580,410,3580,400", "    echo:Light: on"],
     "homing": ["    X:-82.0125 Y:-82.0125 Z:0.0000 A:7.9988 Count X:-729 Y:-729 Z:0 A:948",
                "    Error:Homing failed: Y endstop not found"],
-    "soft_limits": ["    Error:Out of travel: X 81 not in [-80, 80]", "    Error:Out of travel: X 75 not in [-80, 70]"],
+    "soft_limits": ["    echo:Refused: Out of travel: X 81 not in [-80, 80]",
+                    "    echo:Refused: Out of travel: X 75 not in [-80, 70]"],
     "endstop_hit": ["    Error:Endstop hit: X", "    Error:Endstop hit: A"],
     "resend": ["    Error:checksum mismatch, Last Line: 1", "    Resend: 2",
                "    Error:Line Number is not Last Line Number+1, Last Line: 2"],

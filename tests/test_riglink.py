@@ -132,7 +132,7 @@ def test_missing_port_is_named() -> None:
 
 def test_check_raises_firmware_errors_with_the_line() -> None:
     link = RigLink(TwinPort(FirmwareTwin()))
-    with pytest.raises(FirmwareError, match=r"line 1 \('G1 X500'\): Error:Out of travel: X 500 not in \[-80, 80\]"):
+    with pytest.raises(FirmwareError, match=r"line 1 \('G1 X500'\): echo:Refused: Out of travel: X 500 not in \[-80, 80\]"):
         link.send("G1 X500", check=True)
 
 

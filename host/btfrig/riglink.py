@@ -21,6 +21,8 @@ from btfrig.errors import BtfrigError
 
 BAUD = 115200
 _RESEND = re.compile(r"^(?:resend|rs)[: ]\s*(\d+)", re.IGNORECASE)
+# Lines that say a command did not run: a halt, or a refusal (docs/firmware-protocol.md).
+REFUSAL_PREFIXES = ("Error:", "echo:Refused: ", "echo:Unknown command: ")
 _LINE_ERRORS = ("Line Number is not Last Line Number+1", "checksum mismatch",
                 "No Checksum with line number", "No Line Number with checksum")
 
@@ -62,7 +64,10 @@ class Reply:
 
     @property
     def errors(self) -> list[str]:
-        return [ln for ln in self.lines if ln.startswith("Error:")]
+        """Halts (`Error:`) and refusals (`echo:Refused: `, `echo:Unknown command: `): the
+        firmware reports a refused command on an echo: line, as Marlin does, so that
+        OctoPrint stays connected (docs/firmware-protocol.md)."""
+        return [ln for ln in self.lines if ln.startswith(REFUSAL_PREFIXES)]
 
     def value(self, prefix: str) -> str | None:
         """The first reply line starting with prefix, minus the prefix."""

@@ -1,7 +1,7 @@
 ; Bytes corrupted on the wire, by the same xorshift sequence in the harness and in the twin:
 ; a garbled numbered line is refused with a line error and a resend request (Marlin's words),
 ; a garbled bare one may run as something else. Each pair restarts the numbering.
-;@ timeout 2
+;@ timeout 10
 M110 N0
 ;@ fault uart corrupt 0.03
 M110 N0

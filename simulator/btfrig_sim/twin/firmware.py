@@ -13,6 +13,9 @@ The event log uses the simavr harness's schema ({"t", "ev", "steps", ...}).
 
 from __future__ import annotations
 
+import copy
+import re
+from collections import deque
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from typing import Callable
@@ -44,6 +47,12 @@ DEFAULT_FEED_UDEG_MIN = 6000 * MICRO
 HOMING_BACKOFF_UDEG = 2 * MICRO
 SHUTTER_MAX_ENTRIES = 16
 ALLOWED_WHEN_STOPPED = {105, 110, 114, 115, 119, 503, 999}
+RX_RING_BYTES = 127       # the firmware's 128-byte receive ring holds one byte less
+# A byte's time on the wire as the simavr harness paces it: 11 bits at UBRR 16 with U2X
+# (16 MHz / 8 / 17 per bit).
+BYTE_TIME_S = 11 * 17 * 8 / 16e6
+COMMAND_QUEUE = 4         # commands read ahead (Marlin's BUFSIZE)
+_DUPLICATE_NUMBER = re.compile(r"[-0-9]{0,10}")
 RESET_CAUSES = {"power-up": "Power-up", "external": "External Reset", "dtr": "External Reset",
                 "watchdog": "Watchdog Reset", "brown-out": "Brown-out Reset"}
 
@@ -134,6 +143,14 @@ class FirmwareTwin:
         self.set_uart_seed(1)
         self.blocks: list[Block] = []
         self.counts = [0, 0, 0, 0]
+        # Called inside a waiting command with the time it would run to; returns the time
+        # it may run to now (TwinPty: the host's bytes arrive meanwhile, and the clock stays
+        # near the wall clock, so a 49-day G4 neither floods the host nor delays an M112).
+        self.wait_hook: Callable[[float], float] | None = None
+        # Bytes on the wire with their arrival times: the main loop takes them as they
+        # come while it is idle; during a command that waits they arrive into the ring.
+        self._wire: deque[tuple[float, int]] = deque()
+        self._wire_t = 0.0
         self._boot("power-up")
 
     # ------------------------------------------------------------------ plumbing
@@ -169,7 +186,19 @@ class FirmwareTwin:
         self.line_state = LineState()
         self.reader = LineReader()
         self.emergency = EmergencyParser()
-        self.quick_stops_ahead = 0
+        # The receive side as the firmware has it: the ring the interrupt fills (only
+        # while a command runs: otherwise the main loop keeps up with the wire), the
+        # queue of read-ahead commands, and the M410 bookkeeping (machine.cpp).
+        self._wire.clear()  # bytes in flight when the board resets are lost
+        self._rx = bytearray()
+        self._rx_overflow = False
+        self._queue: list[str] = []
+        self._executing = False
+        self.m410_pending = 0
+        self.lines_taken = 0
+        self.stopped_line = 0
+        self.stopped_ahead = False
+        self.abort_epoch = 0
         self._pending_hit: tuple[float, int, list[int], Block] | None = None
         self._homing = False
         self._homing_hit = False
@@ -231,24 +260,78 @@ class FirmwareTwin:
 
     # ------------------------------------------------------------------ bytes in
     def feed(self, data: bytes) -> None:
+        t = max(self._wire_t, self.time)
         for b in data:
-            self.rx_bytes += 1
-            if self.drop_rate > 0 and self._prng_unit() < self.drop_rate:
-                self._emit("uart_fault", kind="drop", byte=b, index=self.rx_bytes - 1)
+            self._wire.append((t, b))
+            t += BYTE_TIME_S
+        self._wire_t = t
+        if self._executing:
+            return  # from a wait hook: they arrive as the waiting command's clock runs
+        while self._wire:
+            self._receive(self._wire.popleft()[1])
+            self._poll()
+
+    def _receive(self, b: int) -> None:
+        """The receive interrupt: wire faults, the emergency parser, the ring."""
+        self.rx_bytes += 1
+        if self.drop_rate > 0 and self._prng_unit() < self.drop_rate:
+            self._emit("uart_fault", kind="drop", byte=b, index=self.rx_bytes - 1)
+            return
+        if self.corrupt_rate > 0 and self._prng_unit() < self.corrupt_rate:
+            flipped = b ^ (1 << int(self._prng_unit() * 7))
+            self._emit("uart_fault", kind="corrupt", byte=b, to=flipped, index=self.rx_bytes - 1)
+            b = flipped
+        caught = self.emergency.feed(chr(b))
+        if caught & KILL:
+            self._kill()
+        if caught & QUICK_STOP:
+            self.m410_pending += 1  # acted on once its line has verified
+        if len(self._rx) >= RX_RING_BYTES:
+            self._rx_overflow = True
+            return
+        self._rx.append(b)
+        if self._executing and self.m410_pending:
+            self._verify_quick_stops()
+
+    def _poll(self) -> None:
+        """The main loop while no command runs: lines in, one queued command at a time."""
+        while True:
+            self._handle_events()
+            if self.m410_pending:
+                self._verify_quick_stops()
+            while len(self._queue) < COMMAND_QUEUE and self._rx:
+                done = self.reader.feed(chr(self._rx.pop(0)))
+                if done is not None:
+                    self._take_line(*done)
+            if self._rx_overflow:
+                self._rx_overflow = False
+                self.m410_pending = 0
+                self._println("echo:Serial receive overflow, bytes lost")
+            if not self._queue:
+                return
+            self._executing = True
+            try:
+                self._execute(self._queue.pop(0))
+            finally:
+                self._executing = False
+
+    def _verify_quick_stops(self) -> None:
+        """An M410 acts only once its line verifies: the lines waiting in the ring are
+        framed on copies of the reader and line state, as _take_line will frame them."""
+        reader = copy.deepcopy(self.reader)
+        state = copy.deepcopy(self.line_state)
+        index = self.lines_taken
+        for b in bytes(self._rx):
+            done = reader.feed(chr(b))
+            if done is None:
                 continue
-            if self.corrupt_rate > 0 and self._prng_unit() < self.corrupt_rate:
-                flipped = b ^ (1 << int(self._prng_unit() * 7))
-                self._emit("uart_fault", kind="corrupt", byte=b, to=flipped, index=self.rx_bytes - 1)
-                b = flipped
-            caught = self.emergency.feed(chr(b))
-            if caught & KILL:
-                self._kill()
-            if caught & QUICK_STOP:
-                self.quick_stops_ahead += 1
+            status, cmd = frame_line(*done, state)
+            if (status is LineStatus.COMMAND and _is_code(cmd, "M410")
+                    and not (self.stopped_ahead and index <= self.stopped_line)):
                 self._quick_stop()
-            done = self.reader.feed(chr(b))
-            if done is not None:
-                self._take_line(*done)
+                self.stopped_line = index
+                self.stopped_ahead = True
+            index += 1
 
     def idle_until(self, t: float) -> None:
         """Lets simulated time pass with no command running (motion goes on)."""
@@ -262,18 +345,28 @@ class FirmwareTwin:
     def _take_line(self, line: str, too_long: bool) -> None:
         self._handle_events()
         caught = caught_on_arrival(line)
-        if self.quick_stops_ahead:
-            if not caught & QUICK_STOP:
-                # Received before the M410: dropped unanswered, its number still counts.
-                frame_line(line, too_long, self.line_state)
-                return
-            self.quick_stops_ahead -= 1
+        if caught & QUICK_STOP and self.m410_pending:
+            self.m410_pending -= 1
+        to_stop = self.lines_taken - self.stopped_line
+        self.lines_taken += 1
+        if self.stopped_ahead and to_stop < 0:
+            # Received before an M410 that has acted: dropped unanswered, its number counts.
+            frame_line(line, too_long, self.line_state)
+            return
+        stopped_early = self.stopped_ahead and to_stop == 0
+        if stopped_early:
+            self.stopped_ahead = False
         status, cmd = frame_line(line, too_long, self.line_state)
         if status is LineStatus.EMPTY:
             return
         if status is LineStatus.TOO_LONG:
-            self._println("Error:Line too long")
+            self._println("echo:Refused: Line too long")
             self._println("ok")
+            return
+        if status is LineStatus.DUPLICATE:
+            # Answered in its turn, never run again (the number as the line wrote it).
+            number = _DUPLICATE_NUMBER.match(line.lstrip(" \t")[1:]).group()  # type: ignore[union-attr]
+            self._enqueue("\x01" + number)
             return
         if status is not LineStatus.COMMAND:
             self._println(f"Error:{status.value}, Last Line: {self.line_state.last_n}")
@@ -286,23 +379,29 @@ class FirmwareTwin:
             self._println("ok")
             return
         if _is_code(cmd, "M410"):
-            if not caught & QUICK_STOP:
+            if not stopped_early:
                 self._quick_stop()
             self._println("ok")
             return
-        self._execute(cmd)
+        self._enqueue(cmd)
+
+    def _enqueue(self, cmd: str) -> None:
+        self._queue.append(cmd[:96])
 
     def _execute(self, cmd: str) -> None:
+        if cmd.startswith("\x01"):
+            self._println(f"ok duplicate N{cmd[1:]}")
+            return
         if not cmd:  # a numbered empty line
             self._println("ok")
             return
         result, c = parse_gcode(cmd)
         if result.status is ParseStatus.BAD_NUMBER:
-            self._println(f'Error:Bad number for {result.bad_letter}: "{result.bad_text}"')
+            self._println(f'echo:Refused: Bad number for {result.bad_letter}: "{result.bad_text}"')
             self._println("ok")
             return
         if result.status is ParseStatus.BAD_WORD:
-            self._println(f'Error:Bad word: "{result.bad_text}"')
+            self._println(f'echo:Refused: Bad word: "{result.bad_text}"')
             self._println("ok")
             return
         ok = result.status is ParseStatus.OK
@@ -338,6 +437,8 @@ class FirmwareTwin:
 
     def _quick_stop(self) -> None:
         self._stop_motion()
+        self._queue = []
+        self.abort_epoch += 1
 
     def _stop_motion(self) -> None:
         self._settle_motion(self.time)
@@ -348,6 +449,7 @@ class FirmwareTwin:
     def _enter_stopped(self) -> None:
         self.stopped = True
         self.homed = 0
+        self.abort_epoch += 1
 
     def _sync_to_steppers(self) -> None:
         for i in range(4):
@@ -366,9 +468,30 @@ class FirmwareTwin:
         """Moves the clock to t: blocks run, a switch may stop everything, busy ticks.
         With until_idle, a homing block cut short by its switch brings t forward to the
         new end of motion (the wait is for the motion, not for the old estimate)."""
+        epoch = self.abort_epoch
         while True:
             hit = self._pending_hit
             next_busy = self._busy_last + BUSY_INTERVAL_S if self._waiting else None
+            if self._wire and self._executing:
+                arrives = self._wire[0][0]
+                if arrives <= t and (hit is None or arrives <= hit[0]) and (next_busy is None or arrives <= next_busy):
+                    if arrives > self.time:
+                        self._settle_motion(arrives)
+                        self.time = arrives
+                    self._receive(self._wire.popleft()[1])
+                    if self.abort_epoch != epoch:
+                        raise _Abort  # M112 or a verified M410 arrived meanwhile
+                    continue
+            if self.wait_hook is not None and self._executing:
+                step_to = min([t] + [x for x in (hit[0] if hit else None, next_busy) if x is not None])
+                if step_to > self.time:
+                    allowed = self.wait_hook(step_to)
+                    if self.abort_epoch != epoch:
+                        raise _Abort  # M112 or a verified M410 arrived meanwhile
+                    if allowed < step_to:
+                        self._settle_motion(allowed)
+                        self.time = max(self.time, allowed)
+                        continue
             if hit is not None and hit[0] <= t and (next_busy is None or hit[0] <= next_busy):
                 self.time = max(self.time, hit[0])
                 homing_stop = self._take_hit()
@@ -583,13 +706,13 @@ def _is_code(cmd: str, code: str) -> bool:
 # ---------------------------------------------------------------------- motion commands
 def _out_of_travel(fw: FirmwareTwin, i: int, target: int) -> None:
     a = fw.settings.axes[i]
-    fw._println(f"Error:Out of travel: {AXIS_ORDER[i]} {format_micro(target)} not in "
+    fw._println(f"echo:Refused: Out of travel: {AXIS_ORDER[i]} {format_micro(target)} not in "
                 f"[{format_micro(a.soft_min_udeg)}, {format_micro(a.soft_max_udeg)}]")
 
 
 def _bad_value(fw: FirmwareTwin, letter: str, c: Command) -> None:
     text = c.words[letter].text if letter in c.words else ""
-    fw._println(f'Error:Bad value for {letter}: "{text}"')
+    fw._println(f'echo:Refused: Bad value for {letter}: "{text}"')
 
 
 def g0_g1(fw: FirmwareTwin, c: Command) -> None:
@@ -629,7 +752,7 @@ def g28(fw: FirmwareTwin, c: Command) -> None:
     for i, letter in enumerate(AXIS_ORDER):
         if not (mask & (1 << i)) or fw.has_endstop[i] or c.has("P"):
             continue
-        fw._println(f"Error:{letter} has no endstop; use G28 {letter} P to take the present position as zero")
+        fw._println(f"echo:Refused: {letter} has no endstop; use G28 {letter} P to take the present position as zero")
         return
     if not mask:
         for i, letter in enumerate(AXIS_ORDER):
@@ -737,7 +860,7 @@ def _m241_check(fw: FirmwareTwin, c: Command, letter: str, lo: int, hi: int) -> 
     w = c.words[letter]
     if w.micro % MICRO == 0 and lo <= _c_trunc_div(w.micro, MICRO) <= hi:
         return True
-    fw._println(f"Error:M241 {letter} out of range [{lo}, {hi}]: {w.text}")
+    fw._println(f"echo:Refused: M241 {letter} out of range [{lo}, {hi}]: {w.text}")
     return False
 
 
@@ -756,7 +879,7 @@ def m241(fw: FirmwareTwin, c: Command) -> None:
             and _m241_check(fw, c, "I", 0, SHUTTER_MAX_ENTRIES - 1) and _m241_check(fw, c, "D", 1, 65535)):
         return
     if c.has_value("I") != c.has_value("D"):
-        fw._println("Error:M241: I and D go together")
+        fw._println("echo:Refused: M241: I and D go together")
         return
     if c.has_value("C"):
         s.carrier_hz = c.integer("C")
@@ -787,7 +910,7 @@ def _in_range(fw: FirmwareTwin, code: int, letter: str, c: Command, lo: int, hi:
     if whole and lo <= v <= hi:
         return True
     bounds = f"{lo}, {hi}" if integer else f"{format_micro(lo)}, {format_micro(hi)}"
-    fw._println(f"Error:M{code} {letter} out of range [{bounds}]: {w.text}")
+    fw._println(f"echo:Refused: M{code} {letter} out of range [{bounds}]: {w.text}")
     return False
 
 
@@ -883,13 +1006,13 @@ def m730(fw: FirmwareTwin, c: Command) -> None:
         if not c.has(letter):
             continue
         if axis >= 0:
-            fw._println("Error:M730 takes one axis letter")
+            fw._println("echo:Refused: M730 takes one axis letter")
             return
         axis = i
     setting = c.has_value("S") or c.has_value("T") or c.has_value("P")
     if axis < 0:
         if setting:
-            fw._println("Error:M730 needs an axis letter: M730 A S200 T120 P9")
+            fw._println("echo:Refused: M730 needs an axis letter: M730 A S200 T120 P9")
             return
         for i in range(4):
             _report_m730(fw, i)
@@ -915,7 +1038,7 @@ def m731(fw: FirmwareTwin, c: Command) -> None:
     if not _any_axis(c):
         _report_axes(fw, 731, "home_udeg", skip_z=True)
     elif c.has("Z"):
-        fw._println("Error:M731: Z has no endstop")
+        fw._println("echo:Refused: M731: Z has no endstop")
     else:
         _set_axes(fw, c, 731, "home_udeg", -2_000_000_000, 2_000_000_000)
 
@@ -944,7 +1067,7 @@ def m208(fw: FirmwareTwin, c: Command) -> None:
         if a.soft_min_udeg < a.soft_max_udeg:
             continue
         fw.settings = before
-        fw._println(f"Error:M208: {AXIS_ORDER[i]} minimum must be below maximum")
+        fw._println(f"echo:Refused: M208: {AXIS_ORDER[i]} minimum must be below maximum")
         return
 
 
@@ -971,7 +1094,7 @@ def m500(fw: FirmwareTwin, c: Command) -> None:
 
 def m501(fw: FirmwareTwin, c: Command) -> None:
     if fw.eeprom is None:
-        fw._println("Error:EEPROM settings invalid (magic, version or CRC); kept the current settings")
+        fw._println("echo:Refused: EEPROM settings invalid (magic, version or CRC); kept the current settings")
         return
     _apply(fw, fw.eeprom)
     fw._println("echo:Settings loaded")

@@ -2,14 +2,15 @@
 
 Mirrors firmware/src/core/line_protocol.cpp: a line ends at '\\n' or '\\r', ';' starts a
 comment, at most 96 characters are kept, and "N<n> ... *<cs>" is checked against the last
-line number (M110 sets it).
+line number (M110 sets it): checksum first, then the number; one of the last four
+accepted lines again (same number and checksum) is a duplicate (docs/firmware-protocol.md).
 """
 
 from __future__ import annotations
 
 import enum
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 MAX_LINE = 96
 
@@ -17,6 +18,7 @@ MAX_LINE = 96
 class LineStatus(enum.Enum):
     EMPTY = "empty"
     COMMAND = "command"
+    DUPLICATE = "duplicate"
     TOO_LONG = "Line too long"
     BAD_LINE_NUMBER = "Line Number is not Last Line Number+1"
     BAD_CHECKSUM = "checksum mismatch"
@@ -107,23 +109,19 @@ def _m110_number(cmd: str) -> int | None:
 @dataclass
 class LineState:
     last_n: int = 0
+    # The checksums of the last four accepted numbered lines, by n & 3 (cleared by M110).
+    recent: dict[int, int] = field(default_factory=dict)
 
 
 def frame_line(line: str, too_long: bool, state: LineState) -> tuple[LineStatus, str]:
     """Checks one line's envelope; returns the status and the bare command."""
-    if too_long:
-        return LineStatus.TOO_LONG, ""
     p = len(line) - len(line.lstrip(" \t"))
     star = line.rfind("*")
     star = None if star < 0 else star
-    if line[p : p + 1] == "N" and (
-        line[p + 1 : p + 2].isdigit() or (line[p + 1 : p + 2] == "-" and line[p + 2 : p + 3].isdigit())
-    ):
-        n, q = _read_int(line, p + 1)  # type: ignore[misc]
-        # M110 is recognised by the first word after the number, comments and all.
-        m110 = _is_m110(line[q:].lstrip(" \t"))
-        if not m110 and n != state.last_n + 1:
-            return LineStatus.BAD_LINE_NUMBER, ""
+    if line[p : p + 1] == "N":
+        # A numbered line whatever follows the N; a too-long one lost its checksum.
+        if too_long:
+            return LineStatus.BAD_CHECKSUM, ""
         if star is None:
             return LineStatus.NO_CHECKSUM, ""
         cs_text = line[star + 1 :].lstrip(" \t")
@@ -133,15 +131,28 @@ def frame_line(line: str, too_long: bool, state: LineState) -> tuple[LineStatus,
         cs, after = got
         if cs_text[after:].strip(" \t") or cs != checksum(line[:star]):
             return LineStatus.BAD_CHECKSUM, ""
-        cmd = _strip_parens(line[q:star])
-        new_n = n
-        if m110:
+        number = _read_int(line, p + 1)
+        if number is None:
+            return LineStatus.BAD_LINE_NUMBER, ""
+        n, q = number
+        # M110 is recognised by the first word after the number, comments and all.
+        if _is_m110(line[q:star].lstrip(" \t")):
+            cmd = _strip_parens(line[q:star])
             m = _m110_number(cmd)
-            if m is not None:
-                new_n = m
-        state.last_n = new_n
-        # A numbered line always gets its ok, even with nothing in it.
-        return LineStatus.COMMAND, cmd
+            state.last_n = n if m is None else m
+            state.recent.clear()
+            return LineStatus.COMMAND, cmd
+        behind = state.last_n - n
+        if behind == -1:
+            state.last_n = n
+            state.recent[n & 3] = cs
+            # A numbered line always gets its ok, even with nothing in it.
+            return LineStatus.COMMAND, _strip_parens(line[q:star])
+        if 0 <= behind < 4 and state.recent.get(n & 3) == cs:
+            return LineStatus.DUPLICATE, ""
+        return LineStatus.BAD_LINE_NUMBER, ""
+    if too_long:
+        return LineStatus.TOO_LONG, ""
     if star is not None:
         return LineStatus.NO_LINE_NUMBER, ""
     cmd = _strip_parens(line[p:])
@@ -151,4 +162,5 @@ def frame_line(line: str, too_long: bool, state: LineState) -> tuple[LineStatus,
         m = _m110_number(cmd)
         if m is not None:
             state.last_n = m
+            state.recent.clear()
     return LineStatus.COMMAND, cmd

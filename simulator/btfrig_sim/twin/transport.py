@@ -25,6 +25,9 @@ from btfrig_sim.ptywatch import OpenWatcher
 from .firmware import FirmwareTwin
 
 BOOT_DELAY_S = 0.1
+# How far a waiting command may run the twin's clock ahead of the wall clock (times
+# speed): short waits still take no wall time, long ones follow the wall clock.
+LEAD_S = 60.0
 
 
 class TwinPty:
@@ -52,6 +55,8 @@ class TwinPty:
         self._pending = b""
         self._hold_until = 0.0
         self.host_open = False
+        self._anchor = (time.monotonic(), twin.time)
+        twin.wait_hook = self._during_wait
 
     def start(self) -> "TwinPty":
         self._thread = threading.Thread(target=self._run, name="twin-pty", daemon=True)
@@ -98,8 +103,23 @@ class TwinPty:
                 if self.host_open and time.monotonic() >= self._hold_until:
                     self._flush()
             last = now
+            self._anchor = (time.monotonic(), self.twin.time)
             if hup:
                 time.sleep(0.005)  # no host: poll() reports HUP at once, do not spin
+
+    def _during_wait(self, target: float) -> float:
+        """The twin's wait_hook (lock held, a command waiting): the host's bytes go to the
+        receive interrupt, the output leaves, and the clock keeps within LEAD_S."""
+        self._pump()  # while a command runs, feed() only puts the bytes on the wire
+        if time.monotonic() >= self._hold_until:
+            self._flush()
+        wall0, sim0 = self._anchor
+        allowed = sim0 + (time.monotonic() - wall0 + LEAD_S) * self.speed
+        if target <= allowed:
+            return target
+        time.sleep(min(0.005, (target - allowed) / self.speed))
+        allowed = sim0 + (time.monotonic() - wall0 + LEAD_S) * self.speed
+        return max(self.twin.time, min(target, allowed))
 
     def _host_changed(self, is_open: bool) -> None:
         self.host_open = is_open
