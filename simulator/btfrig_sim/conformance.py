@@ -9,6 +9,10 @@ Script format: one command per line, sent as written (no line number). Directive
 
     ;@ numbered N<n> <command>     send N<n> <command>*<correct checksum>
     ;@ badsum N<n> <command>       send it with a wrong checksum
+    ;@ flip <i> N<n> <command>     send it with its correct checksum, then bit 0 of
+                                   character i flipped (a bit damaged on the wire)
+    ;@ burst ... ;@ end            send the lines between as one write (several in
+                                   flight); replies are read until each has its ok
     ;@ raw <text>                  send the text exactly (may omit the checksum)
     ;@ silent <text>               send the text exactly; it must get no reply at all
     ;@ fault <control command>     e.g. `fault endstop x_min closed`, `fault stall X 1`
@@ -96,6 +100,7 @@ class Runner:
         self.timeout = reply_timeout_s
         self.port = RawPort(rig.path)  # opening the port resets the board
         self.transcript: list[Step] = []
+        self._burst: list[str] | None = None
         self.banner = self._read_banner()
 
     def _read_banner(self) -> list[str]:
@@ -108,10 +113,13 @@ class Runner:
             if line.startswith("echo:btfrig firmware"):
                 return lines
 
-    def _exchange(self, text: str) -> Step:
+    def _exchange(self, text: str, *, oks: int = 1) -> Step:
+        if self._burst is not None:
+            self._burst.append(text)
+            return Step(text)
         step = Step(text)
         self.port.write(text + "\n")
-        while True:
+        while oks:
             line = self.port.readline(self.timeout)
             if line is None:
                 step.replies.append("<no reply>")
@@ -120,7 +128,7 @@ class Runner:
                 continue
             step.replies.append(line)
             if line.startswith("ok"):
-                break
+                oks -= 1
         self.transcript.append(step)
         return step
 
@@ -141,6 +149,16 @@ class Runner:
             self._exchange(_with_checksum(rest, wrong=True))
         elif word == "raw":
             self._exchange(rest)
+        elif word == "flip":
+            at, _, line = rest.partition(" ")
+            text = _with_checksum(line)
+            i = int(at)
+            self._exchange(text[:i] + chr(ord(text[i]) ^ 1) + text[i + 1:])
+        elif word == "burst":
+            self._burst = []
+        elif word == "end":
+            lines, self._burst = self._burst or [], None
+            self._exchange("\n".join(lines), oks=len(lines))
         elif word == "silent":
             self.port.write(rest + "\n")
             extra = []
