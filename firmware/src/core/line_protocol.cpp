@@ -121,17 +121,17 @@ LineStatus frame_line(char* line, bool too_long, LineState* state, const char** 
             *command = cmd;
             return LineStatus::kCommand;
         }
-        // 64-bit: after M110 N2147483647 the next number would overflow an int32.
-        const int64_t behind = static_cast<int64_t>(state->last_n) - n;
+        // Unsigned, so nothing overflows; after M110 N2147483647 no number follows.
+        const uint32_t behind = static_cast<uint32_t>(state->last_n) - static_cast<uint32_t>(n);
         const uint8_t slot = static_cast<uint8_t>(n) & 3;
-        if (behind == -1) {
+        if (behind == UINT32_MAX && state->last_n != INT32_MAX) {
             state->last_n = n;
             state->recent_sum[slot] = static_cast<uint8_t>(cs);
             state->recent_mask |= static_cast<uint8_t>(1 << slot);
             *command = strip_parens(rest);  // may be empty: a numbered line always gets its ok
             return LineStatus::kCommand;
         }
-        if (behind >= 0 && behind < 4 && (state->recent_mask >> slot & 1) && state->recent_sum[slot] == cs)
+        if (behind < 4 && (state->recent_mask >> slot & 1) && state->recent_sum[slot] == cs)
             return LineStatus::kDuplicate;
         return LineStatus::kBadLineNumber;
     }

@@ -61,13 +61,23 @@ bool is_code(const char* cmd, const char* code) {
 // ring on copies of the reader and the line state, exactly as take_line() will frame
 // them, and quick-stops at a waiting line that frames as an M410 command. So a line
 // damaged into "M410" (a bit flipped in "N401 M400") never stops anything.
+// The ring as verify_quick_stops() last framed it: no need again until a byte arrives or
+// the main loop takes one.
+uint8_t scanned_bytes = 0;
+bool scan_current = false;
+
 void verify_quick_stops() {
+    if (scan_current && hal::serial_peek(scanned_bytes) < 0) return;
     LineReader r = reader;  // it may hold the start of the next line
     LineState s = lines;
     uint16_t index = lines_taken;
-    for (uint8_t i = 0;; ++i) {
+    for (uint8_t i = 0; i != 0xFF; ++i) {  // the ring holds 127 (the native fake more)
         const int c = hal::serial_peek(i);
-        if (c < 0) return;
+        if (c < 0) {
+            scanned_bytes = i;
+            scan_current = true;
+            return;
+        }
         if (!r.feed(static_cast<char>(c))) continue;
         const char* cmd = nullptr;
         const bool verified = frame_line(r.line(), r.too_long(), &s, &cmd) == LineStatus::kCommand &&
@@ -417,6 +427,7 @@ void poll() {
     while (queue_count < kCommandQueue) {
         const int c = hal::serial_get();
         if (c < 0) break;
+        scan_current = false;
         if (reader.feed(static_cast<char>(c))) take_line();
     }
     if (hal::serial_take_overflow()) {
