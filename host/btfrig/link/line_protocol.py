@@ -66,6 +66,10 @@ class BoardReset(LinkError):
     renumbered itself; the board has lost its position, homing and unsaved settings."""
 
 
+# Lines that say a command did not run: a halt, or a refusal (docs/firmware-protocol.md).
+REFUSAL_PREFIXES = ("Error:", "echo:Refused: ", "echo:Unknown command: ")
+
+
 class FirmwareError(BtfrigError):
     """The firmware refused a command (an `Error:` line or an `echo:` refusal)."""
 
@@ -91,7 +95,10 @@ class Reply:
 
     @property
     def errors(self) -> list[str]:
-        return [ln for ln in self.lines if ln.startswith("Error:")]
+        """Halts (`Error:`) and refusals (`echo:Refused: `, `echo:Unknown command: `): the
+        firmware reports a refused command on an echo: line, as Marlin does, so that
+        OctoPrint stays connected (docs/firmware-protocol.md)."""
+        return [ln for ln in self.lines if ln.startswith(REFUSAL_PREFIXES)]
 
     @property
     def refusals(self) -> list[str]:
