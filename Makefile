@@ -8,7 +8,7 @@ PIP   := $(VENV)/bin/pip
 PIO   := $(VENV)/bin/pio
 STAMP := build/.stamp
 
-.PHONY: setup system venv firmware firmware-test fuzz-smoke harness test test-python demo bench clean
+.PHONY: setup system venv octoprint firmware firmware-test fuzz-smoke harness test test-python demo bench clean
 
 setup: system venv
 
@@ -24,6 +24,13 @@ $(STAMP)/venv: pyproject.toml | $(STAMP)/system
 	$(PIP) install -q -e '.[dev]'
 	# Printrun's host core (printcore) is used headless; its GUI deps are not wanted.
 	$(PIP) install -q --no-deps Printrun
+	@mkdir -p $(STAMP) && touch $@
+
+# OctoPrint from PyPI in its own venv (it pins its own Flask/Tornado), for the OctoPrint
+# test (tests/test_octoprint.py): build/octoprint-venv.
+octoprint: $(STAMP)/octoprint
+$(STAMP)/octoprint: scripts/install-octoprint.sh | $(STAMP)/system
+	scripts/install-octoprint.sh
 	@mkdir -p $(STAMP) && touch $@
 
 # The firmware, built offline through PlatformIO with our local platform (see
@@ -43,7 +50,7 @@ fuzz-smoke: setup
 harness: setup
 	$(MAKE) -C simulator/simavr
 
-test-python: setup firmware harness
+test-python: setup firmware harness octoprint
 	$(PY) -m pytest -q tests --ignore=tests/bench
 
 test: firmware-test fuzz-smoke test-python
