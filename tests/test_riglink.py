@@ -170,3 +170,64 @@ def test_a_port_that_goes_away_mid_command_is_a_clear_error() -> None:
     with pytest.raises(LinkError, match=rf"serial link {twin.path} lost"):
         link.send("M400", timeout_s=3)
     link.close()
+
+
+def test_unprompted_lines_reach_listeners_as_they_arrive() -> None:
+    """The reader thread hands over an end-stop report while no command is in flight."""
+    seen: list[tuple[str, str]] = []
+    got = threading.Event()
+
+    def listener(kind: str, line: str) -> None:
+        seen.append((kind, line))
+        if kind == "endstop":
+            got.set()
+
+    with TwinRig() as twin, RigLink(twin.path) as link:
+        link.add_listener(listener)
+        link.send("M211 S0", check=True)
+        link.send("G1 X90", check=True)  # answered once planned; the switch closes later
+        assert got.wait(30), seen
+        assert ("endstop", "Error:Endstop hit: X") in seen
+        assert link.poll()[-1] == "Error:Endstop hit: X"  # and kept for the caller
+
+
+def test_a_board_reset_between_commands_is_seen_and_renumbered() -> None:
+    resets = threading.Event()
+    with TwinRig() as twin, RigLink(twin.path) as link:
+        link.add_listener(lambda kind, line: kind == "reset" and resets.set())
+        for _ in range(3):
+            link.send("M114")
+        twin.reset()  # the watchdog, a brown-out: the banner comes unasked
+        assert resets.wait(10)
+        assert link.send("M115").lines[0].startswith("FIRMWARE_NAME:btfrig")  # renumbered from 0
+        assert link.resets == 1 and link.boot_lines[0] == "start"
+
+
+def test_a_lost_port_fails_the_command_and_the_next_one_reconnects(tmp_path) -> None:
+    """A USB port that goes away comes back under the same name (here: a symlink)."""
+    port = tmp_path / "ttyACM0"
+    first = TwinRig()
+    port.symlink_to(first.path)
+    link = RigLink(str(port), reconnect_s=5).connect()
+    link.send("G1 X5", check=True)
+    first.stop()
+    with pytest.raises(LinkError, match="lost"):
+        link.send("M400", timeout_s=5)
+    with TwinRig() as second:
+        port.unlink()
+        port.symlink_to(second.path)
+        assert link.counts() == {"S1": 0, "S2": 0, "S3": 0, "S4": 0}  # a fresh board
+        assert link.resets == 1
+    link.close()
+
+
+def test_a_late_answer_to_an_older_copy_is_not_taken_for_this_line() -> None:
+    """The old desync: `Resend: r` below the line in flight made the host resend r..n and
+    take the first ok for n's. Now the stale answer is ignored and n gets its own reply."""
+    stale = "Error:checksum mismatch, Last Line: 0\nResend: 1\nok\nX:0 Count X:7 Y:0\nok\n"
+    board = ScriptedBoard(["ok\n", stale])
+    with RigLink(board.path) as link:
+        link.send("G1 X1")
+        assert link.counts() == {"S1": 7, "S2": 0}
+    assert board.received[-1] == "N2 M114*37"  # nothing resent from line 1
+    board.close()
