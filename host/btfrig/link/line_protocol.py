@@ -27,7 +27,7 @@ UNKNOWN = re.compile(r'^echo:Unknown command:\s*"(.*)"\s*$')
 # Refusals (the command did not run, the rig is not stopped) come on `echo:` lines, as
 # Marlin reports them, so OctoPrint stays connected; `Error:` is kept for halts. To the
 # host both mean "not done" (docs/firmware-protocol.md, "Refusals and halts").
-ECHO_REFUSALS = ("echo:Refused:", "echo:Unknown command:")
+REFUSAL_PREFIXES = ("Error:", "echo:Refused: ", "echo:Unknown command: ")
 DUPLICATE = re.compile(r"^ok duplicate N(\d+)")
 
 
@@ -42,9 +42,7 @@ def is_refusal(line: str) -> bool:
     """Whether a reply line says the firmware did not do what it was asked: a refusal
     (`echo:Refused: ...`, `echo:Unknown command: ...`) or a halt (`Error:` other than a
     line error)."""
-    if line.startswith("Error:") or line.startswith("!!"):
-        return not is_line_error(line)
-    return line.startswith(ECHO_REFUSALS)
+    return line.startswith(REFUSAL_PREFIXES) and not is_line_error(line)
 
 
 def duplicate_of(ok_line: str) -> int | None:
@@ -64,10 +62,6 @@ class LinkTimeout(LinkError):
 class BoardReset(LinkError):
     """The board reset (its banner arrived) while a command was in flight. The link has
     renumbered itself; the board has lost its position, homing and unsaved settings."""
-
-
-# Lines that say a command did not run: a halt, or a refusal (docs/firmware-protocol.md).
-REFUSAL_PREFIXES = ("Error:", "echo:Refused: ", "echo:Unknown command: ")
 
 
 class FirmwareError(BtfrigError):
@@ -102,6 +96,7 @@ class Reply:
 
     @property
     def refusals(self) -> list[str]:
+        """The same, minus line errors (a resend answered those)."""
         return [ln for ln in self.lines if is_refusal(ln)]
 
     def value(self, prefix: str) -> str | None:

@@ -71,7 +71,8 @@ class RigClient:
             self.report.resends += reply.resends
             if not retry or (not reply.refusals and not reply.duplicate):
                 return reply
-            if reply.refusals and any("stopped" in r or "halted" in r or "Endstop hit" in r for r in reply.refusals):
+            if reply.refusals and any(w in r for r in reply.refusals
+                                      for w in ("stopped", "halted", "Endstop hit", "Homing failed")):
                 raise FirmwareError(f"firmware refused line {reply.line_number} ({command!r}): {reply.refusals[0]}", reply)
             if reply.duplicate:
                 return reply
