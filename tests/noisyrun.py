@@ -41,7 +41,7 @@ class NoisyRun:
 
 
 def run_noisy(sim, rig: Rig, plan: Plan, *, corrupt: float, drop: float, seed: int,
-              resend_after_s: float | None = None, settle_s: float | None = None,
+              resend_after_s: float | None = None, max_resends: int = 12, settle_s: float | None = None,
               trace: list[str] | None = None) -> NoisyRun:
     """Runs the plan on `sim` (a TwinRig or SimavrRig) through a NoisyRelay."""
     lines = session_gcode(plan, rig)
@@ -51,7 +51,7 @@ def run_noisy(sim, rig: Rig, plan: Plan, *, corrupt: float, drop: float, seed: i
         # The twin answers at once (its waits take no wall time); the firmware in a loaded
         # simavr can be slower than real time, so its busy keepalives come further apart.
         quiet_s = resend_after_s or (1.0 if sim.kind == "twin" else 6.0)
-        link = RigLink(relay.path, resend_after_s=quiet_s, timeout_s=60.0, max_resends=12,
+        link = RigLink(relay.path, resend_after_s=quiet_s, timeout_s=60.0, max_resends=max_resends,
                        resend_settle_s=settle_s or (0.01 if sim.kind == "twin" else 0.03))
         link.trace = trace
         client = RigClient(link, rig)
