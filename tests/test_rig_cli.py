@@ -10,6 +10,7 @@ import sys
 
 import pytest
 
+from btfrig.planning.joint_steps import angle_to_steps
 from btfrig.rig import load_rig
 
 
@@ -41,8 +42,8 @@ def test_each_action_is_done_and_checked(args, key, want, rig_path) -> None:
     got = json.loads(done.stdout)[key]
     if want is None:  # degrees: the rig file's rounding of 10 and 45 degrees
         rig = load_rig(rig_path)
-        want = {"S1": rig.joints["S1"].degrees_to_steps(10), "S2": 0, "S3": 0,
-                "S4": rig.joints["S4"].degrees_to_steps(45)}
+        want = {"S1": angle_to_steps(rig.joints["S1"], 10), "S2": 0, "S3": 0,
+                "S4": angle_to_steps(rig.joints["S4"], 45)}
     assert got == want
 
 

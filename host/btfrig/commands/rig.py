@@ -18,6 +18,7 @@ from pathlib import Path
 
 from btfrig.errors import BtfrigError
 from btfrig.link.rigclient import RigClient
+from btfrig.planning.joint_steps import angle_to_steps, travel_steps
 from btfrig.rig import Rig, load_rig
 from btfrig.session.device import PortDevice, SimDevice, device_spec
 
@@ -53,9 +54,9 @@ def parse_targets(rig: Rig, words: list[str], *, steps: bool) -> dict[str, int]:
         except ValueError:
             raise BtfrigError(f"move: {word!r}: {text!r} is not {'an integer' if steps else 'a number'}") from None
         joint = rig.joints[joint_id]
-        target = value if steps else joint.degrees_to_steps(value)
-        if not joint.steps_within_travel(target):
-            lo, hi = joint.travel_steps()
+        target = value if steps else angle_to_steps(joint, value)
+        lo, hi = travel_steps(joint)
+        if not lo <= target <= hi:
             raise BtfrigError(f"move: {word!r} is outside {joint_id}'s travel ({lo}..{hi} steps)")
         out[joint_id] = target
     return out

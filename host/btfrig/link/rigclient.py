@@ -21,6 +21,7 @@ from fractions import Fraction
 from btfrig.link.line_protocol import FirmwareError, LinkError, Reply, parse_counts
 from btfrig.link.plan_gcode import MICRO, GcodeError, check_rig_settings, degrees_for_steps, firmware_steps, rig_setup_gcode
 from btfrig.link.riglink import RigLink
+from btfrig.planning.joint_steps import angle_to_steps
 from btfrig.rig import Rig
 
 _SHUTTER = re.compile(r"^echo:Shutter:(\d+)")
@@ -157,8 +158,7 @@ class RigClient:
             if joint.endstop is None:
                 out[j] = 0
                 continue
-            deg = joint.endstop.min_deg if joint.endstop.home == "min" else joint.endstop.max_deg
-            out[j] = firmware_steps(int(Fraction(str(deg)) * MICRO), joint.steps_per_degree)
+            out[j] = angle_to_steps(joint, joint.endstop.min_deg if joint.endstop.home == "min" else joint.endstop.max_deg)
         return out
 
     def home(self) -> dict[str, int]:
