@@ -2,18 +2,17 @@
 #include "hal.h"
 #include "machine.h"
 #include "print.h"
+#include "rig_defaults.h"
 
 namespace machine_detail {
 
-namespace {
-
-// "Error:M350 X out of range [1, 256]: 0"
+// "echo:Refused: M350 X out of range [1, 256]: 0"
 bool in_range(uint16_t code, char letter, const GcodeWord& w, int64_t lo, int64_t hi,
               bool integer) {
     const bool whole = !integer || w.micro % 1000000 == 0;
     const int64_t v = integer ? w.micro / 1000000 : w.micro;
     if (whole && v >= lo && v <= hi) return true;
-    print(FS("Error:M"));
+    print_refusal(FS("M"));
     print_int(code);
     print_char(' ');
     print_char(letter);
@@ -32,6 +31,8 @@ bool in_range(uint16_t code, char letter, const GcodeWord& w, int64_t lo, int64_
     println();
     return false;
 }
+
+namespace {
 
 void echo_code(uint16_t code) {
     print(FS("echo:M"));
@@ -178,12 +179,12 @@ void m730(const GcodeCommand& c) {
     int8_t axis = -1;
     for (uint8_t i = 0; i < kAxes; ++i) {
         if (!c.has(kAxisLetters[i])) continue;
-        if (axis >= 0) return print_error(FS("M730 takes one axis letter"));
+        if (axis >= 0) return print_refusal(FS("M730 takes one axis letter\n"));
         axis = static_cast<int8_t>(i);
     }
     const bool setting = c.has_value('S') || c.has_value('T') || c.has_value('P');
     if (axis < 0) {
-        if (setting) return print_error(FS("M730 needs an axis letter: M730 A S200 T120 P9"));
+        if (setting) return print_refusal(FS("M730 needs an axis letter: M730 A S200 T120 P9\n"));
         for (uint8_t i = 0; i < kAxes; ++i) report_m730(i);
         return;
     }
@@ -211,7 +212,7 @@ void m208(const GcodeCommand& c) {
         const AxisSettings& a = g.settings.axis[i];
         if (a.soft_min_udeg < a.soft_max_udeg) continue;
         g.settings = before;
-        print(FS("Error:M208: "));
+        print_refusal(FS("M208: "));
         print_char(kAxisLetters[i]);
         print(FS(" minimum must be below maximum\n"));
         return;
@@ -241,9 +242,44 @@ void load() {
     hal::eeprom_read(0, image, kSettingsImageSize);
     Settings s;
     if (!settings_from_image(image, &s))
-        return print_error(FS("EEPROM settings invalid (magic, version or CRC); kept the current settings"));
+        return print_refusal(FS("EEPROM settings invalid (magic, version or CRC); kept the current settings\n"));
     apply(s);
     print_echo(FS("Settings loaded"));
+}
+
+// What this build fixed at compile time (rig_defaults.h), so the host can refuse a board
+// built for another rig: a comment line (a replayed M503 skips it), per axis I = DIR
+// inverted, H = home side (-1 min, 1 max, 0 no switch), L = switch active low.
+constexpr uint8_t mask_of(const bool (&flags)[kAxes]) {
+    return static_cast<uint8_t>(flags[0] | flags[1] << 1 | flags[2] << 2 | flags[3] << 3);
+}
+constexpr uint8_t kInvertMask = mask_of(rig_defaults::kInvertDir);
+constexpr uint8_t kSwitchMask = mask_of(rig_defaults::kHasEndstop);
+constexpr uint8_t kActiveLowMask = mask_of(rig_defaults::kEndstopActiveLow);
+constexpr uint8_t kHomeMaxMask = static_cast<uint8_t>(
+    (rig_defaults::kHomeDir[0] > 0) | (rig_defaults::kHomeDir[1] > 0) << 1 |
+    (rig_defaults::kHomeDir[2] > 0) << 2 | (rig_defaults::kHomeDir[3] > 0) << 3);
+
+void report_rig() {
+    print(FS("echo:; rig "));
+    print(rig_defaults::kRigName);
+    print_char(':');
+    for (uint8_t i = 0; i < kAxes; ++i) {
+        const uint8_t bit = static_cast<uint8_t>(1 << i);
+        const bool has_switch = kSwitchMask & bit;
+        print_char(' ');
+        print_char(kAxisLetters[i]);
+        print(FS(" I"));
+        print_char((kInvertMask & bit) ? '1' : '0');
+        print(FS(" H"));
+        if (has_switch && !(kHomeMaxMask & bit)) print_char('-');
+        print_char(has_switch ? '1' : '0');
+        if (has_switch) {
+            print(FS(" L"));
+            print_char((kActiveLowMask & bit) ? '1' : '0');
+        }
+    }
+    println();
 }
 
 void report_all() {
@@ -282,6 +318,7 @@ void report_all() {
         print_int(t.durations_us[i]);
         println();
     }
+    report_rig();
 }
 
 }  // namespace
@@ -296,7 +333,7 @@ bool run_settings(const GcodeCommand& c) {
         if (!any_axis(c)) {
             report_axes(731, &AxisSettings::home_udeg, true);
         } else if (c.has('Z')) {
-            print_error(FS("M731: Z has no endstop"));
+            print_refusal(FS("M731: Z has no endstop\n"));
         } else {
             set_axes(c, 731, &AxisSettings::home_udeg, kAngleMicroMin, kAngleMicroMax);
         }

@@ -4,22 +4,16 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from .commands_settings import in_range
 from .config import RANGES, SHUTTER_MAX_ENTRIES
 from .gcode import Command
-from .stepmath import MICRO, c_trunc_div
 
 if TYPE_CHECKING:
     from .machine import FirmwareTwin
 
 
 def _m241_check(fw: FirmwareTwin, c: Command, letter: str, lo: int, hi: int) -> bool:
-    if not c.has_value(letter):
-        return True
-    w = c.words[letter]
-    if w.micro % MICRO == 0 and lo <= c_trunc_div(w.micro, MICRO) <= hi:
-        return True
-    fw.println(f"Error:M241 {letter} out of range [{lo}, {hi}]: {w.text}")
-    return False
+    return not c.has_value(letter) or in_range(fw, 241, letter, c, lo, hi, True)
 
 
 def m240(fw: FirmwareTwin, c: Command) -> None:
@@ -52,7 +46,7 @@ def m241(fw: FirmwareTwin, c: Command) -> None:
             and _m241_check(fw, c, "D", *RANGES["duration_us"])):
         return
     if c.has_value("I") != c.has_value("D"):
-        fw.println("Error:M241: I and D go together")
+        fw.println("echo:Refused: M241: I and D go together")
         return
     if c.has_value("C"):
         s.carrier_hz = c.integer("C")

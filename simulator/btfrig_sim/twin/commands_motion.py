@@ -17,13 +17,13 @@ if TYPE_CHECKING:
 
 def _out_of_travel(fw: FirmwareTwin, i: int, target: int) -> None:
     a = fw.settings.axes[i]
-    fw.println(f"Error:Out of travel: {AXIS_ORDER[i]} {format_micro(target)} not in "
+    fw.println(f"echo:Refused: Out of travel: {AXIS_ORDER[i]} {format_micro(target)} not in "
                f"[{format_micro(a.soft_min_udeg)}, {format_micro(a.soft_max_udeg)}]")
 
 
 def _bad_value(fw: FirmwareTwin, letter: str, c: Command) -> None:
     text = c.words[letter].text if letter in c.words else ""
-    fw.println(f'Error:Bad value for {letter}: "{text}"')
+    fw.println(f'echo:Refused: Bad value for {letter}: "{text}"')
 
 
 def g0_g1(fw: FirmwareTwin, c: Command) -> None:

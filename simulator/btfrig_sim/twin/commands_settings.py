@@ -17,14 +17,14 @@ if TYPE_CHECKING:
 
 
 # ---------------------------------------------------------------------- settings
-def _in_range(fw: FirmwareTwin, code: int, letter: str, c: Command, lo: int, hi: int, integer: bool) -> bool:
+def in_range(fw: FirmwareTwin, code: int, letter: str, c: Command, lo: int, hi: int, integer: bool) -> bool:
     w = c.words[letter]
     whole = not integer or w.micro % MICRO == 0
     v = c_trunc_div(w.micro, MICRO) if integer else w.micro
     if whole and lo <= v <= hi:
         return True
     bounds = f"{lo}, {hi}" if integer else f"{format_micro(lo)}, {format_micro(hi)}"
-    fw.println(f"Error:M{code} {letter} out of range [{bounds}]: {w.text}")
+    fw.println(f"echo:Refused: M{code} {letter} out of range [{bounds}]: {w.text}")
     return False
 
 
@@ -40,7 +40,7 @@ def _report_axes(fw: FirmwareTwin, code: int, attr: str, skip_z: bool = False) -
 
 def _set_axes(fw: FirmwareTwin, c: Command, code: int, attr: str, lo: int, hi: int) -> None:
     for letter in AXIS_ORDER:
-        if c.has_value(letter) and not _in_range(fw, code, letter, c, lo, hi, False):
+        if c.has_value(letter) and not in_range(fw, code, letter, c, lo, hi, False):
             return
     for i, letter in enumerate(AXIS_ORDER):
         if c.has_value(letter):
@@ -83,7 +83,7 @@ def m92(fw: FirmwareTwin, c: Command) -> None:
     ratios: dict[int, StepRatio] = {}
     for i, letter in enumerate(AXIS_ORDER):
         if c.has_value(letter):
-            if not _in_range(fw, 92, letter, c, *RANGES["steps_per_degree_micro"], False):
+            if not in_range(fw, 92, letter, c, *RANGES["steps_per_degree_micro"], False):
                 return
             r = StepRatio.from_micro(c.micro(letter))
             if r is None:
@@ -101,7 +101,7 @@ def m350(fw: FirmwareTwin, c: Command) -> None:
     if not _any_axis(c):
         return _report_m350(fw)
     for letter in AXIS_ORDER:
-        if c.has_value(letter) and not _in_range(fw, 350, letter, c, *RANGES["microsteps"], True):
+        if c.has_value(letter) and not in_range(fw, 350, letter, c, *RANGES["microsteps"], True):
             return
     fw.wait_motion()
     mask = 0
@@ -120,13 +120,13 @@ def m730(fw: FirmwareTwin, c: Command) -> None:
         if not c.has(letter):
             continue
         if axis >= 0:
-            fw.println("Error:M730 takes one axis letter")
+            fw.println("echo:Refused: M730 takes one axis letter")
             return
         axis = i
     setting = c.has_value("S") or c.has_value("T") or c.has_value("P")
     if axis < 0:
         if setting:
-            fw.println("Error:M730 needs an axis letter: M730 A S200 T120 P9")
+            fw.println("echo:Refused: M730 needs an axis letter: M730 A S200 T120 P9")
             return
         for i in range(4):
             _report_m730(fw, i)
@@ -134,7 +134,7 @@ def m730(fw: FirmwareTwin, c: Command) -> None:
     if not setting:
         return _report_m730(fw, axis)
     for letter, key in (("S", "full_steps_per_rev"), ("T", "gear_teeth"), ("P", "gear_teeth")):
-        if c.has_value(letter) and not _in_range(fw, 730, letter, c, *RANGES[key], True):
+        if c.has_value(letter) and not in_range(fw, 730, letter, c, *RANGES[key], True):
             return
     fw.wait_motion()
     a = fw.settings.axes[axis]
@@ -152,7 +152,7 @@ def m731(fw: FirmwareTwin, c: Command) -> None:
     if not _any_axis(c):
         _report_axes(fw, 731, "home_udeg", skip_z=True)
     elif c.has("Z"):
-        fw.println("Error:M731: Z has no endstop")
+        fw.println("echo:Refused: M731: Z has no endstop")
     else:
         _set_axes(fw, c, 731, "home_udeg", *RANGES["angle_micro"])
 
@@ -181,7 +181,7 @@ def m208(fw: FirmwareTwin, c: Command) -> None:
         if a.soft_min_udeg < a.soft_max_udeg:
             continue
         fw.settings = before
-        fw.println(f"Error:M208: {AXIS_ORDER[i]} minimum must be below maximum")
+        fw.println(f"echo:Refused: M208: {AXIS_ORDER[i]} minimum must be below maximum")
         return
 
 
@@ -208,7 +208,7 @@ def m500(fw: FirmwareTwin, c: Command) -> None:
 
 def m501(fw: FirmwareTwin, c: Command) -> None:
     if fw.eeprom is None:
-        fw.println("Error:EEPROM settings invalid (magic, version or CRC); kept the current settings")
+        fw.println("echo:Refused: EEPROM settings invalid (magic, version or CRC); kept the current settings")
         return
     _apply(fw, fw.eeprom)
     fw.println("echo:Settings loaded")
@@ -238,6 +238,19 @@ def m503(fw: FirmwareTwin, c: Command) -> None:
     fw.println(f"echo:M241 C{s.carrier_hz} R{s.frames} G{s.gap_ms} N{s.count}")
     for i in range(s.count):
         fw.println(f"echo:M241 I{i} D{s.durations_us[i]}")
+    _report_rig(fw)
+
+
+def _report_rig(fw: FirmwareTwin) -> None:
+    """What the build fixed at compile time: for the twin, the rig it was made for."""
+    parts = []
+    for i, letter in enumerate(AXIS_ORDER):
+        joint = fw.model.rig.joints[fw.model.axes[i].joint]
+        part = f"{letter} I{int(joint.invert_direction)} H{fw.home_dir[i] if fw.has_endstop[i] else 0}"
+        if fw.has_endstop[i]:
+            part += f" L{int(joint.endstop.active_low)}"
+        parts.append(part)
+    fw.println(f"echo:; rig {fw.model.rig.name}: " + " ".join(parts))
 
 
 HANDLERS = {

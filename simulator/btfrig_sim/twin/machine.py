@@ -20,6 +20,9 @@ harness's schema ({"t", "ev", "steps", ...}).
 
 from __future__ import annotations
 
+import copy
+import re
+from collections import deque
 from fractions import Fraction
 from typing import Callable
 
@@ -44,6 +47,12 @@ from .motion import Block, plan_block
 from .settings import Settings, default_settings
 from .stepmath import MICRO, StepRatio, steps_to_udeg
 
+RX_RING_BYTES = 127       # the firmware's 128-byte receive ring holds one byte less
+COMMAND_QUEUE = 4         # commands read ahead (Marlin's BUFSIZE)
+# A byte's time on the wire as the simavr harness paces it: 11 bits at UBRR 16 with U2X
+# (16 MHz / 8 / 17 per bit).
+BYTE_TIME_S = 11 * 17 * 8 / 16e6
+_DUPLICATE_NUMBER = re.compile(r"[-0-9]{0,10}")
 RESET_CAUSES = {"power-up": "Power-up", "external": "External Reset", "dtr": "External Reset",
                 "watchdog": "Watchdog Reset", "brown-out": "Brown-out Reset"}
 
@@ -78,6 +87,14 @@ class FirmwareTwin:
         self.set_uart_seed(1)
         self.blocks: list[Block] = []
         self.counts = [0, 0, 0, 0]
+        # Called inside a waiting command with the time it would run to; returns the time
+        # it may run to now (TwinPty: the host's bytes arrive meanwhile, and the clock stays
+        # near the wall clock, so a 49-day G4 neither floods the host nor delays an M112).
+        self.wait_hook: Callable[[float], float] | None = None
+        # Bytes on the wire with their arrival times: the main loop takes them as they
+        # come while it is idle; during a command that waits they arrive into the ring.
+        self._wire: deque[tuple[float, int]] = deque()
+        self._wire_t = 0.0
         self._boot("power-up")
 
     # ------------------------------------------------------------------ plumbing
@@ -113,7 +130,19 @@ class FirmwareTwin:
         self.line_state = LineState()
         self.reader = LineReader()
         self.emergency = EmergencyParser()
-        self.quick_stops_ahead = 0
+        # The receive side as the firmware has it: the ring the interrupt fills (only
+        # while a command runs: otherwise the main loop keeps up with the wire), the
+        # queue of read-ahead commands, and the M410 bookkeeping (machine.cpp).
+        self._wire.clear()  # bytes in flight when the board resets are lost
+        self._rx = bytearray()
+        self._rx_overflow = False
+        self._queue: list[str] = []
+        self._executing = False
+        self.m410_pending = 0
+        self.lines_taken = 0
+        self.stopped_line = 0
+        self.stopped_ahead = False
+        self.abort_epoch = 0
         self._pending_hit: tuple[float, int, list[int], Block] | None = None
         self._homing = False
         self._homing_hit = False
@@ -175,24 +204,78 @@ class FirmwareTwin:
 
     # ------------------------------------------------------------------ bytes in
     def feed(self, data: bytes) -> None:
+        t = max(self._wire_t, self.time)
         for b in data:
-            self.rx_bytes += 1
-            if self.drop_rate > 0 and self._prng_unit() < self.drop_rate:
-                self.emit("uart_fault", kind="drop", byte=b, index=self.rx_bytes - 1)
+            self._wire.append((t, b))
+            t += BYTE_TIME_S
+        self._wire_t = t
+        if self._executing:
+            return  # from a wait hook: they arrive as the waiting command's clock runs
+        while self._wire:
+            self._receive(self._wire.popleft()[1])
+            self._poll()
+
+    def _receive(self, b: int) -> None:
+        """The receive interrupt: wire faults, the emergency parser, the ring."""
+        self.rx_bytes += 1
+        if self.drop_rate > 0 and self._prng_unit() < self.drop_rate:
+            self.emit("uart_fault", kind="drop", byte=b, index=self.rx_bytes - 1)
+            return
+        if self.corrupt_rate > 0 and self._prng_unit() < self.corrupt_rate:
+            flipped = b ^ (1 << int(self._prng_unit() * 7))
+            self.emit("uart_fault", kind="corrupt", byte=b, to=flipped, index=self.rx_bytes - 1)
+            b = flipped
+        caught = self.emergency.feed(chr(b))
+        if caught & KILL:
+            self._kill()
+        if caught & QUICK_STOP:
+            self.m410_pending += 1  # acted on once its line has verified
+        if len(self._rx) >= RX_RING_BYTES:
+            self._rx_overflow = True
+            return
+        self._rx.append(b)
+        if self._executing and self.m410_pending:
+            self._verify_quick_stops()
+
+    def _poll(self) -> None:
+        """The main loop while no command runs: lines in, one queued command at a time."""
+        while True:
+            self._handle_events()
+            if self.m410_pending:
+                self._verify_quick_stops()
+            while len(self._queue) < COMMAND_QUEUE and self._rx:
+                done = self.reader.feed(chr(self._rx.pop(0)))
+                if done is not None:
+                    self._take_line(*done)
+            if self._rx_overflow:
+                self._rx_overflow = False
+                self.m410_pending = 0
+                self.println("echo:Serial receive overflow, bytes lost")
+            if not self._queue:
+                return
+            self._executing = True
+            try:
+                self._execute(self._queue.pop(0))
+            finally:
+                self._executing = False
+
+    def _verify_quick_stops(self) -> None:
+        """An M410 acts only once its line verifies: the lines waiting in the ring are
+        framed on copies of the reader and line state, as _take_line will frame them."""
+        reader = copy.deepcopy(self.reader)
+        state = copy.deepcopy(self.line_state)
+        index = self.lines_taken
+        for b in bytes(self._rx):
+            done = reader.feed(chr(b))
+            if done is None:
                 continue
-            if self.corrupt_rate > 0 and self._prng_unit() < self.corrupt_rate:
-                flipped = b ^ (1 << int(self._prng_unit() * 7))
-                self.emit("uart_fault", kind="corrupt", byte=b, to=flipped, index=self.rx_bytes - 1)
-                b = flipped
-            caught = self.emergency.feed(chr(b))
-            if caught & KILL:
-                self._kill()
-            if caught & QUICK_STOP:
-                self.quick_stops_ahead += 1
+            status, cmd = frame_line(*done, state)
+            if (status is LineStatus.COMMAND and _is_code(cmd, "M410")
+                    and not (self.stopped_ahead and index <= self.stopped_line)):
                 self._quick_stop()
-            done = self.reader.feed(chr(b))
-            if done is not None:
-                self._take_line(*done)
+                self.stopped_line = index
+                self.stopped_ahead = True
+            index += 1
 
     def idle_until(self, t: float) -> None:
         """Lets simulated time pass with no command running (motion goes on)."""
@@ -206,18 +289,28 @@ class FirmwareTwin:
     def _take_line(self, line: str, too_long: bool) -> None:
         self._handle_events()
         caught = caught_on_arrival(line)
-        if self.quick_stops_ahead:
-            if not caught & QUICK_STOP:
-                # Received before the M410: dropped unanswered, its number still counts.
-                frame_line(line, too_long, self.line_state)
-                return
-            self.quick_stops_ahead -= 1
+        if caught & QUICK_STOP and self.m410_pending:
+            self.m410_pending -= 1
+        to_stop = self.lines_taken - self.stopped_line
+        self.lines_taken += 1
+        if self.stopped_ahead and to_stop < 0:
+            # Received before an M410 that has acted: dropped unanswered, its number counts.
+            frame_line(line, too_long, self.line_state)
+            return
+        stopped_early = self.stopped_ahead and to_stop == 0
+        if stopped_early:
+            self.stopped_ahead = False
         status, cmd = frame_line(line, too_long, self.line_state)
         if status is LineStatus.EMPTY:
             return
         if status is LineStatus.TOO_LONG:
-            self.println("Error:Line too long")
+            self.println("echo:Refused: Line too long")
             self.println("ok")
+            return
+        if status is LineStatus.DUPLICATE:
+            # Answered in its turn, never run again (the number as the line wrote it).
+            number = _DUPLICATE_NUMBER.match(line.lstrip(" \t")[1:]).group()  # type: ignore[union-attr]
+            self._enqueue("\x01" + number)
             return
         if status is not LineStatus.COMMAND:
             self.println(f"Error:{status.value}, Last Line: {self.line_state.last_n}")
@@ -230,23 +323,29 @@ class FirmwareTwin:
             self.println("ok")
             return
         if _is_code(cmd, "M410"):
-            if not caught & QUICK_STOP:
+            if not stopped_early:
                 self._quick_stop()
             self.println("ok")
             return
-        self._execute(cmd)
+        self._enqueue(cmd)
+
+    def _enqueue(self, cmd: str) -> None:
+        self._queue.append(cmd[:96])
 
     def _execute(self, cmd: str) -> None:
+        if cmd.startswith("\x01"):
+            self.println(f"ok duplicate N{cmd[1:]}")
+            return
         if not cmd:  # a numbered empty line
             self.println("ok")
             return
         result, c = parse_gcode(cmd)
         if result.status is ParseStatus.BAD_NUMBER:
-            self.println(f'Error:Bad number for {result.bad_letter}: "{result.bad_text}"')
+            self.println(f'echo:Refused: Bad number for {result.bad_letter}: "{result.bad_text}"')
             self.println("ok")
             return
         if result.status is ParseStatus.BAD_WORD:
-            self.println(f'Error:Bad word: "{result.bad_text}"')
+            self.println(f'echo:Refused: Bad word: "{result.bad_text}"')
             self.println("ok")
             return
         ok = result.status is ParseStatus.OK
@@ -282,6 +381,8 @@ class FirmwareTwin:
 
     def _quick_stop(self) -> None:
         self._stop_motion()
+        self._queue = []
+        self.abort_epoch += 1
 
     def _stop_motion(self) -> None:
         self.settle_motion(self.time)
@@ -292,6 +393,7 @@ class FirmwareTwin:
     def enter_stopped(self) -> None:
         self.stopped = True
         self.homed = 0
+        self.abort_epoch += 1
 
     def sync_to_steppers(self) -> None:
         for i in range(4):
@@ -310,9 +412,30 @@ class FirmwareTwin:
         """Moves the clock to t: blocks run, a switch may stop everything, busy ticks.
         With until_idle, a homing block cut short by its switch brings t forward to the
         new end of motion (the wait is for the motion, not for the old estimate)."""
+        epoch = self.abort_epoch
         while True:
             hit = self._pending_hit
             next_busy = self._busy_last + BUSY_INTERVAL_S if self._waiting else None
+            if self._wire and self._executing:
+                arrives = self._wire[0][0]
+                if arrives <= t and (hit is None or arrives <= hit[0]) and (next_busy is None or arrives <= next_busy):
+                    if arrives > self.time:
+                        self.settle_motion(arrives)
+                        self.time = arrives
+                    self._receive(self._wire.popleft()[1])
+                    if self.abort_epoch != epoch:
+                        raise _Abort  # M112 or a verified M410 arrived meanwhile
+                    continue
+            if self.wait_hook is not None and self._executing:
+                step_to = min([t] + [x for x in (hit[0] if hit else None, next_busy) if x is not None])
+                if step_to > self.time:
+                    allowed = self.wait_hook(step_to)
+                    if self.abort_epoch != epoch:
+                        raise _Abort  # M112 or a verified M410 arrived meanwhile
+                    if allowed < step_to:
+                        self.settle_motion(allowed)
+                        self.time = max(self.time, allowed)
+                        continue
             if hit is not None and hit[0] <= t and (next_busy is None or hit[0] <= next_busy):
                 self.time = max(self.time, hit[0])
                 homing_stop = self._take_hit()
@@ -475,7 +598,7 @@ def _is_code(cmd: str, code: str) -> bool:
     if not cmd.startswith(code):
         return False
     nxt = cmd[len(code): len(code) + 1]
-    return not (nxt.isdigit() or nxt == ".")
+    return not (("0" <= nxt <= "9" and len(nxt) == 1) or nxt == ".")
 
 
 # ---------------------------------------------------------------------- general (run_general)
