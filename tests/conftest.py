@@ -22,6 +22,12 @@ def rig_path() -> Path:
 
 
 @pytest.fixture(scope="session")
+def rig_text() -> str:
+    """The default rig file's text, for tests that write a changed copy."""
+    return DEFAULT_RIG.read_text()
+
+
+@pytest.fixture(scope="session")
 def firmware_elf() -> Path:
     """The real firmware ELF. `make test` builds it first; a missing one is a failure."""
     if not FIRMWARE_ELF.exists():

@@ -23,11 +23,6 @@ from btfrig.planning.schemes import load_scheme_file, product
 from btfrig.rig import load_rig
 
 
-@pytest.fixture(scope="module")
-def rig_text(rig_path: Path) -> str:
-    return rig_path.read_text()
-
-
 def line_of(text: str, needle: str, after: str | None = None) -> int:
     start = text.index(after) if after else 0
     return text[: text.index(needle, start)].count("\n") + 1

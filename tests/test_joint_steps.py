@@ -14,11 +14,6 @@ def rig(rig_path):
     return load_rig(rig_path)
 
 
-@pytest.fixture
-def rig_text(rig_path):
-    return rig_path.read_text()
-
-
 def test_quantisation_error_is_at_most_half_a_microstep_per_joint(rig):
     rng = np.random.default_rng(5)
     q = np.column_stack([rng.uniform(-79, 79, 3000), rng.uniform(-79, 79, 3000), rng.uniform(-360, 360, 3000), rng.uniform(11, 159, 3000)])

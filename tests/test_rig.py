@@ -9,12 +9,7 @@ from pathlib import Path
 import pytest
 
 from btfrig.errors import ConfigError
-from btfrig.rig import JOINT_NAMES, load_rig, parse_rig
-
-
-@pytest.fixture(scope="module")
-def rig_text(rig_path: Path) -> str:
-    return rig_path.read_text()
+from btfrig.rig import JOINT_NAMES, load_rig
 
 
 def line_of(text: str, needle: str, after: str | None = None) -> int:
