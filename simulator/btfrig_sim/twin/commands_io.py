@@ -46,7 +46,7 @@ def m241(fw: FirmwareTwin, c: Command) -> None:
             and _m241_check(fw, c, "D", *RANGES["duration_us"])):
         return
     if c.has_value("I") != c.has_value("D"):
-        fw.println("Error:M241: I and D go together")
+        fw.println("echo:Refused: M241: I and D go together")
         return
     if c.has_value("C"):
         s.carrier_hz = c.integer("C")
