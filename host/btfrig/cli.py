@@ -11,7 +11,7 @@ import importlib
 import sys
 
 # Order is the order of `btfrig --help`.
-COMMAND_MODULES = ("plan", "sim", "iqm")
+COMMAND_MODULES = ("plan", "sim", "iqm", "serve")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,82 @@
+"""The FastAPI application: the REST API under /api, the technician's page at /.
+
+`create_app(daemon, token)` builds it around a `Daemon` (btfrig.daemon.service). Errors
+follow one rule: what a client sent wrong is a 4xx that names the field or the thing
+(422 for a bad body, 404 for what does not exist, 409 for a conflict, 401 without the
+token); a 500 only ever means a bug of ours.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+
+from fastapi import Depends, FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+import btfrig
+from btfrig.errors import BtfrigError, ConfigError
+
+from .auth import TokenGuard
+from .routes import datasets, events, meta, plans, rig, sessions
+from .service import Conflict, Daemon, NotFound
+
+API_VERSION = "1"
+
+
+def create_app(daemon: Daemon, token: str) -> FastAPI:
+    guard = TokenGuard(token)
+    app = FastAPI(title="btfrig daemon", version=btfrig.__version__,
+                  description="Drive the BTF rig: bench moves, plans, capture sessions, datasets and "
+                              "their live events. Mutating calls need `Authorization: Bearer TOKEN`.",
+                  openapi_url="/api/openapi.json", docs_url="/api/docs", redoc_url=None)
+    app.state.daemon = daemon
+    app.state.guard = guard
+    read = [Depends(guard.local_reads)]
+    write = [Depends(guard.require_token)]
+    app.include_router(meta.router(read), prefix="/api")
+    app.include_router(rig.router(read, write), prefix="/api/rig")
+    app.include_router(plans.router(read, write), prefix="/api/plans")
+    app.include_router(sessions.router(read, write), prefix="/api/sessions")
+    app.include_router(sessions.prompts_router(write), prefix="/api/prompts")
+    app.include_router(datasets.router(read), prefix="/api/datasets")
+    app.include_router(events.router(read), prefix="/api/events")
+
+    static = resources.files("btfrig.daemon") / "static"
+    app.mount("/static", StaticFiles(directory=str(static)), name="static")
+
+    @app.get("/", include_in_schema=False)
+    def index() -> FileResponse:
+        return FileResponse(str(static / "index.html"), media_type="text/html")
+
+    @app.exception_handler(NotFound)
+    async def not_found(_: Request, exc: NotFound) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=404)
+
+    @app.exception_handler(Conflict)
+    async def conflict(_: Request, exc: Conflict) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=409)
+
+    @app.exception_handler(ConfigError)
+    async def bad_config(_: Request, exc: ConfigError) -> JSONResponse:
+        return JSONResponse({"detail": " ".join(str(exc).split())}, status_code=422)
+
+    @app.exception_handler(ValueError)
+    async def bad_value(_: Request, exc: ValueError) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=422)
+
+    @app.exception_handler(BtfrigError)
+    async def rig_refused(_: Request, exc: BtfrigError) -> JSONResponse:
+        # The rig or a dataset refused what was asked (firmware error, link lost): the
+        # request was well formed, the rig's state made it impossible.
+        return JSONResponse({"detail": " ".join(str(exc).split())}, status_code=409)
+
+    @app.exception_handler(RequestValidationError)
+    async def bad_body(_: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = [{"field": ".".join(str(p) for p in e.get("loc", ()) if p != "body"), "reason": e.get("msg", ""),
+                   "loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type", "")}
+                  for e in exc.errors()]
+        return JSONResponse({"detail": errors}, status_code=422)
+
+    return app

@@ -1,0 +1,151 @@
+"""The bodies the REST API takes and gives, as pydantic models (they make its OpenAPI schema).
+
+Every request body forbids unknown fields, so a misspelt field is a 422 that names it
+rather than an option silently ignored.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+JointId = Literal["S1", "S2", "S3", "S4"]
+# The rig file bounds every joint's travel; this only keeps absurd numbers out of the API.
+Degrees = Annotated[float, Field(ge=-3600.0, le=3600.0, allow_inf_nan=False)]
+Steps = Annotated[int, Field(ge=-(2**31), le=2**31 - 1)]
+Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")]
+
+
+class Body(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Problem(BaseModel):
+    detail: str | list | dict
+
+
+# --- meta ------------------------------------------------------------------------------
+class Health(BaseModel):
+    status: Literal["ok"]
+    rig_connected: bool
+    session: str | None
+
+
+class Version(BaseModel):
+    software: str
+    api: str
+    firmware: str | None = None
+
+
+# --- rig -------------------------------------------------------------------------------
+class JointState(BaseModel):
+    id: JointId
+    steps: int | None
+    degrees: float | None
+    endstop: bool | None = Field(None, description="true when the joint's end-stop is triggered; null where it has none")
+
+
+class RigStatus(BaseModel):
+    device: str
+    connected: bool
+    busy_with_session: str | None
+    rig_name: str
+    joints: list[JointState]
+    light: bool | None = None
+
+
+class MoveRequest(Body):
+    """Move to absolute joint positions: give degrees or steps, for some or all joints."""
+
+    degrees: dict[JointId, Degrees] | None = None
+    steps: dict[JointId, Steps] | None = None
+
+
+class LightRequest(Body):
+    on: bool
+
+
+class ShutterReply(BaseModel):
+    shots: int | None = None
+    lines: list[str] = []
+
+
+# --- plans -----------------------------------------------------------------------------
+class PlanRequest(Body):
+    scheme: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_:.-]+$",
+                                 description="full, btf-a, btf-b, btf-c, btf-r, or LIGHT:VIEW of ubo81, azari22, filipA, filipB")]
+    policy: Literal["skip", "shift"] = "shift"
+
+
+class PlanInfo(BaseModel):
+    id: str
+    summary: dict
+
+
+class PlanCapture(BaseModel):
+    index: int
+    light: tuple[float, float]
+    view: tuple[float, float]
+    steps: dict[str, int]
+
+
+class PlanDetail(PlanInfo):
+    captures: list[PlanCapture]
+
+
+# --- sessions --------------------------------------------------------------------------
+class SessionRequest(Body):
+    plan_id: Name
+    name: Name | None = Field(None, description="the dataset folder's name inside --data (default: made from the date)")
+
+
+class Fault(BaseModel):
+    kind: str
+    message: str
+    action: str = ""
+
+
+class Prompt(BaseModel):
+    id: str
+    message: str
+
+
+class CaptureStatus(BaseModel):
+    index: int
+    light: tuple[float, float]
+    view: tuple[float, float]
+    status: Literal["pending", "current", "done"]
+
+
+class SessionState(BaseModel):
+    id: str
+    state: str
+    scheme: str = ""
+    done: int
+    total: int
+    elapsed_s: float | None = None
+    eta_s: float | None = None
+    fault: Fault | None = None
+    prompt: Prompt | None = None
+    last_frame: str | None = None
+    last_frame_capture: int | None = None
+    captures: list[CaptureStatus] | None = None
+
+
+class CurrentSession(BaseModel):
+    session: SessionState | None
+    resumable: list[str] = Field([], description="unfinished datasets in --data that can be resumed")
+
+
+# --- datasets --------------------------------------------------------------------------
+class DatasetInfo(BaseModel):
+    id: str
+    status: str
+    captures: int
+    frames: int
+
+
+class Accepted(BaseModel):
+    ok: bool = True
+    detail: str = ""

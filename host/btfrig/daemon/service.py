@@ -1,0 +1,353 @@
+"""The daemon's one rig and its one session at a time.
+
+`Daemon` owns the device (a serial port, or a simulator it starts and keeps for its
+lifetime), the plans it made, the session that runs (a `btfrig.session.RunEngine` in its
+own thread) and the event hub every web page and lab script follows. The REST routes are
+thin: each one calls a method here, and a `Conflict` or `NotFound` raised here becomes a
+409 or a 404.
+
+Between sessions the daemon keeps its own link to the board for the bench calls (status,
+home, move, shutter, light); a session gets the board to itself, so the daemon closes its
+link before the engine connects and the bench calls get 409 while the session runs.
+"""
+
+from __future__ import annotations
+
+import re
+import threading
+from datetime import datetime, timezone
+from fractions import Fraction
+from pathlib import Path
+
+from btfrig.errors import BtfrigError
+from btfrig.rig import Rig, load_rig
+from btfrig.session import (Dataset, RunEngine, SessionOptions, WatchedFolder, device_spec, read_journal)
+from btfrig.session.device import PortDevice, SimDevice
+
+from .event_hub import EventHub
+from .plans import PlanStore, plan_captures
+from .prompts import PromptBoard
+
+RUNNING_STATES = ("ready", "running", "pausing", "paused")
+
+
+class Conflict(BtfrigError):
+    """The call cannot be done now (a session runs, one is already running)."""
+
+
+class NotFound(BtfrigError):
+    """No such plan, session or dataset."""
+
+
+class Daemon:
+    def __init__(self, *, rig_path: Path | None, device: str, data_dir: Path, firmware: Path | None = None,
+                 frames: Path | None = None, options: SessionOptions | None = None) -> None:
+        self.rig: Rig = load_rig(rig_path)
+        self.rig_path = Path(self.rig.path)
+        self.data_dir = Path(data_dir).resolve()
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        self.hub = EventHub()
+        self.plans = PlanStore(self.data_dir / "plans", self.rig)
+        self.prompts = PromptBoard(self.hub)
+        self.options = options or SessionOptions()
+        self.spec = device_spec(device, firmware=firmware,
+                                frames=frames if device != "sim" else self.data_dir / ".incoming")
+        self.device_name = "simulator" + (" (firmware in simavr)" if firmware else " (twin)") if device == "sim" else device
+        self._device: PortDevice | SimDevice | None = None
+        self._lock = threading.RLock()  # guards the link, the engine and the fields below
+        self._link = None
+        self._engine: RunEngine | None = None
+        self._session_id: str | None = None
+        self._unsubscribe = None
+        self._last_frame: tuple[str, int | None] | None = None
+        self._done: set[int] = set()
+        self._current: int | None = None
+        self._light: bool | None = None
+        self._pose: dict | None = None  # last verified counts by joint id, from the session's events
+
+    # ------------------------------------------------------------------ lifetime
+    def open(self) -> None:
+        if self.spec["kind"] == "sim":
+            self._device = SimDevice(self.spec, rig_file=self.rig_path, frames_dir=Path(self.spec["frames"]))
+        else:
+            self._device = PortDevice(self.spec)
+        self.hub.publish({"type": "daemon_started", "device": self.device_name,
+                          "resumable": self.resumable()})
+
+    def close(self) -> None:
+        """Pauses a running session cleanly (the journal says so), then lets go of the rig."""
+        engine = self._engine
+        if engine is not None and engine.state in RUNNING_STATES:
+            engine.suspend()
+            engine.wait(timeout=120)
+        with self._lock:
+            self._close_link()
+        if self._device is not None:
+            self._device.close()
+
+    @property
+    def device_open(self) -> bool:
+        return self._device is not None
+
+    # ------------------------------------------------------------------ the bench link
+    def _close_link(self) -> None:
+        if self._link is not None:
+            try:
+                self._link.close()
+            finally:
+                self._link = None
+
+    def _bench_link(self):
+        """The daemon's own link, opened on first use; 409 while a session owns the board."""
+        if self.session_running():
+            raise Conflict(f"session {self._session_id} is using the rig: pause or abort it first")
+        if self._link is None:
+            if self._device is None:
+                raise Conflict("the daemon has no device open")
+            self._link = self._device.connect()
+        return self._link
+
+    def _bench(self, fn):
+        with self._lock:
+            link = self._bench_link()
+            try:
+                return fn(link)
+            except BtfrigError:
+                self._close_link()  # a link that failed is reopened next time, from a clean state
+                raise
+
+    def rig_status(self) -> dict:
+        joints = [{"id": jid, "steps": None, "degrees": None, "endstop": None} for jid in self.rig.joints]
+        connected = False
+        if not self.session_running() and self._device is not None:
+            try:
+                counts, switches = self._bench(lambda link: (link.counts(), _endstops(link.send("M119").lines)))
+                connected = True
+                for j in joints:
+                    joint = self.rig.joints[j["id"]]
+                    steps = counts.get(joint.gcode_axis)
+                    j["steps"] = steps
+                    j["degrees"] = None if steps is None else float(Fraction(steps) / joint.steps_per_degree)
+                    j["endstop"] = switches.get(joint.gcode_axis.lower())
+            except BtfrigError:
+                connected = False
+        else:
+            connected = self.session_running()
+            pose = self._session_pose()
+            for j in joints:
+                if pose and j["id"] in pose:
+                    joint = self.rig.joints[j["id"]]
+                    j["steps"] = pose[j["id"]]
+                    j["degrees"] = float(Fraction(pose[j["id"]]) / joint.steps_per_degree)
+        return {"device": self.device_name, "connected": connected, "busy_with_session": self.running_session_id(),
+                "rig_name": self.rig.name, "joints": joints, "light": self._light}
+
+    def home(self) -> dict:
+        lines = self._bench(lambda link: link.send("G28", check=True, timeout_s=300).lines)
+        self.hub.publish({"type": "rig_homed"})
+        return {"ok": True, "detail": " ".join(lines)}
+
+    def move(self, *, degrees: dict | None, steps: dict | None) -> dict:
+        from btfrig.planning.joint_steps import degrees_to_steps  # noqa: F401 - one rounding rule
+        from btfrig.link.plan_gcode import degrees_for_steps
+
+        if not degrees and not steps:
+            raise ValueError("give degrees or steps for at least one joint")
+        if degrees and steps and set(degrees) & set(steps):
+            raise ValueError(f"joint {sorted(set(degrees) & set(steps))[0]} is given both in degrees and in steps")
+        targets: dict[str, int] = dict(steps or {})
+        for jid, deg in (degrees or {}).items():
+            joint = self.rig.joints[jid]
+            targets[jid] = round(Fraction(str(deg)) * joint.steps_per_degree)
+        words = []
+        for jid, target in targets.items():
+            joint = self.rig.joints[jid]
+            travel = joint.travel_deg
+            deg = Fraction(target) / joint.steps_per_degree
+            if travel is not None and not (travel.min <= deg <= travel.max):
+                raise ValueError(f"{jid}: {float(deg):g}° is outside its travel {travel.min:g}..{travel.max:g}°")
+            words.append(joint.gcode_axis + degrees_for_steps(target, joint.steps_per_degree, where=jid))
+        lines = self._bench(lambda link: (link.send("G1 " + " ".join(words), check=True, timeout_s=300),
+                                          link.send("M400", check=True, timeout_s=300)))
+        self.hub.publish({"type": "rig_moved", "steps": targets})
+        return {"ok": True, "detail": " ".join(lines[0].lines)}
+
+    def shutter(self) -> dict:
+        reply = self._bench(lambda link: link.send("M240", check=True))
+        self.hub.publish({"type": "rig_shutter"})
+        return {"lines": reply.lines}
+
+    def light(self, on: bool) -> dict:
+        self._bench(lambda link: link.send(f"M355 S{1 if on else 0}", check=True))
+        self._light = on
+        self.hub.publish({"type": "rig_light", "on": on})
+        return {"ok": True, "detail": f"light {'on' if on else 'off'}"}
+
+    # ------------------------------------------------------------------ sessions
+    def session_running(self) -> bool:
+        engine = self._engine
+        return engine is not None and engine.state in RUNNING_STATES
+
+    def running_session_id(self) -> str | None:
+        return self._session_id if self.session_running() else None
+
+    def datasets(self) -> list[Path]:
+        return sorted(p.parent for p in self.data_dir.glob("*/journal.jsonl"))
+
+    def resumable(self) -> list[str]:
+        out = []
+        for root in self.datasets():
+            if root.name == self._session_id and self.session_running():
+                continue
+            records = read_journal(root / "journal.jsonl").records
+            stops = [r for r in records if r.get("type") == "stop"]
+            if not stops or stops[-1].get("exit_status") != "complete":
+                out.append(root.name)
+        return out
+
+    def create_session(self, plan_id: str, name: str | None) -> str:
+        with self._lock:
+            if self.session_running():
+                raise Conflict(f"session {self._session_id} is running: one session at a time")
+            try:
+                plan_path = self.plans.path(plan_id)
+                self.plans.load(plan_id)
+            except KeyError:
+                raise NotFound(f"no plan {plan_id!r}") from None
+            name = name or datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S") + "-" + plan_id.split("-")[0]
+            root = self.data_dir / name
+            if root.exists():
+                raise Conflict(f"dataset {name!r} exists already in {self.data_dir}: choose another name")
+            Dataset.create(root, plan_file=plan_path, rig_file=self.rig_path)
+            self.hub.publish({"type": "session_created", "session": name, "plan": plan_id})
+            return name
+
+    def _dataset(self, session_id: str) -> Dataset:
+        root = self.data_dir / session_id
+        if not (root / "journal.jsonl").exists() and not (root / "plan.yaml").exists():
+            raise NotFound(f"no session {session_id!r}")
+        return Dataset(root)
+
+    def start(self, session_id: str) -> None:
+        """Starts a created session, or resumes an unfinished one found in --data."""
+        with self._lock:
+            if self.session_running():
+                raise Conflict(f"session {self._session_id} is running: one session at a time")
+            dataset = self._dataset(session_id)
+            if dataset.journal_path.exists():
+                dataset = Dataset.open(dataset.root)
+                if self._finished(dataset):
+                    raise Conflict(f"session {session_id} is complete; nothing to resume")
+            self._close_link()
+            engine = RunEngine(dataset, connect=self._device.connect,
+                               frames=WatchedFolder(self._device.frames_dir), device=self.spec,
+                               options=SessionOptions(**self.options.as_dict()))
+            self._engine, self._session_id = engine, session_id
+            self._done = {int(k.split(":")[1]) for k in dataset.state().stored if k.startswith("capture:")} \
+                if dataset.journal_path.exists() else set()
+            self._current, self._last_frame = None, None
+            self._unsubscribe = engine.subscribe(self._on_session_event)
+            engine.start()
+
+    @staticmethod
+    def _finished(dataset: Dataset) -> bool:
+        records = dataset.records()
+        stops = [r for r in records if r.get("type") == "stop"]
+        return bool(stops) and stops[-1].get("exit_status") == "complete"
+
+    def _engine_for(self, session_id: str) -> RunEngine:
+        if self._session_id != session_id or self._engine is None:
+            self._dataset(session_id)  # 404 when it does not exist at all
+            raise Conflict(f"session {session_id} is not running in this daemon: start it first")
+        return self._engine
+
+    def pause(self, session_id: str) -> None:
+        self._engine_for(session_id).pause("operator")
+
+    def resume(self, session_id: str) -> None:
+        with self._lock:
+            if self._session_id == session_id and self._engine is not None and self._engine.state in RUNNING_STATES:
+                self._engine.resume()
+                return
+        self.start(session_id)  # a session left by an earlier daemon or a stopped engine
+
+    def abort(self, session_id: str) -> None:
+        self._engine_for(session_id).abort()
+
+    def _on_session_event(self, event: dict) -> None:
+        capture = event.get("capture")
+        kind = event.get("type")
+        if kind == "frame_stored" and event.get("shot", "").startswith("capture:"):
+            self._done.add(int(capture))
+            self._last_frame = (event.get("file") or "", capture)
+        elif kind in ("move", "at_pose", "shutter") and capture is not None:
+            self._current = int(capture)
+        if event.get("counts"):
+            self._pose = dict(event["counts"])
+        if kind == "light":
+            self._light = bool(event.get("on"))
+        elif kind == "invalidated":
+            for key in event.get("shots", []):
+                if key.startswith("capture:"):
+                    self._done.discard(int(key.split(":")[1]))
+        self.hub.publish({**event, "session": self._session_id})
+
+    def _session_pose(self) -> dict | None:
+        return self._pose
+
+    def session_state(self, session_id: str, *, with_captures: bool = True) -> dict:
+        dataset = self._dataset(session_id)
+        rig, plan = dataset.load()
+        captures = plan_captures(plan)
+        live = self._session_id == session_id and self._engine is not None
+        if live:
+            status = self._engine.status()
+            done = set(self._done)
+            state = status["state"]
+            fault = status.get("fault")
+            elapsed, eta = status.get("elapsed_s"), status.get("eta_s")
+            last = self._last_frame
+        else:
+            records = dataset.records() if dataset.journal_path.exists() else []
+            done = {int(r["shot"].split(":")[1]) for r in records
+                    if r.get("type") == "frame_stored" and str(r.get("shot", "")).startswith("capture:")}
+            stops = [r for r in records if r.get("type") == "stop"]
+            state = stops[-1].get("exit_status", "stopped") if stops else ("interrupted" if records else "created")
+            if state not in ("complete", "aborted", "failed") and records:
+                state = "interrupted" if not stops else state
+            fault_rec = next((r for r in reversed(records) if r.get("type") == "fault"), None)
+            fault = ({"code": fault_rec.get("code"), "message": fault_rec.get("message"), "todo": fault_rec.get("todo")}
+                     if fault_rec and state != "complete" else None)
+            elapsed = eta = None
+            stored = [r for r in records if r.get("type") == "frame_stored" and str(r.get("shot", "")).startswith("capture:")]
+            last = (stored[-1].get("file"), stored[-1].get("capture")) if stored else None
+        out = {
+            "id": session_id, "state": state, "scheme": plan.scheme, "done": len(done), "total": len(plan.captures),
+            "elapsed_s": elapsed, "eta_s": eta,
+            "fault": None if not fault else {"kind": fault.get("code") or "fault", "message": fault.get("message") or "",
+                                             "action": fault.get("todo") or ""},
+            "prompt": self.prompts.current(), "last_frame": last[0] if last else None, "last_frame_capture": last[1] if last else None,
+        }
+        if with_captures:
+            current = self._current if live else None
+            out["captures"] = [{"index": c["index"], "light": c["light"], "view": c["view"],
+                                "status": "done" if c["index"] in done else
+                                ("current" if c["index"] == current else "pending")} for c in captures]
+        return out
+
+    def current_session(self) -> dict | None:
+        return self.session_state(self._session_id) if self._session_id else None
+
+
+_SWITCH = re.compile(r"^([a-z])_(min|max):\s*(\w+)", re.IGNORECASE)
+
+
+def _endstops(lines: list[str]) -> dict[str, bool]:
+    """M119's lines -> {axis letter: any switch of it triggered}."""
+    out: dict[str, bool] = {}
+    for line in lines:
+        m = _SWITCH.match(line.strip())
+        if m:
+            axis = m.group(1).lower()
+            out[axis] = out.get(axis, False) or m.group(3).upper() == "TRIGGERED"
+    return out
