@@ -23,7 +23,7 @@ from collections import deque
 from pathlib import Path
 
 from btfrig.errors import BtfrigError
-from btfrig.riglink import RigLink
+from btfrig.link.riglink import RigLink
 
 
 class DeviceError(BtfrigError):
