@@ -16,7 +16,6 @@ from __future__ import annotations
 import re
 import threading
 from datetime import datetime, timezone
-from fractions import Fraction
 from pathlib import Path
 
 from btfrig.errors import BtfrigError
@@ -127,7 +126,7 @@ class Daemon:
                     joint = self.rig.joints[j["id"]]
                     steps = counts.get(joint.gcode_axis)
                     j["steps"] = steps
-                    j["degrees"] = None if steps is None else float(Fraction(steps) / joint.steps_per_degree)
+                    j["degrees"] = None if steps is None else joint.steps_to_degrees(steps)
                     j["endstop"] = switches.get(joint.gcode_axis.lower())
             except BtfrigError:
                 connected = False
@@ -138,7 +137,7 @@ class Daemon:
                 if pose and j["id"] in pose:
                     joint = self.rig.joints[j["id"]]
                     j["steps"] = pose[j["id"]]
-                    j["degrees"] = float(Fraction(pose[j["id"]]) / joint.steps_per_degree)
+                    j["degrees"] = joint.steps_to_degrees(pose[j["id"]])
         return {"device": self.device_name, "connected": connected, "busy_with_session": self.running_session_id(),
                 "rig_name": self.rig.name, "joints": joints, "light": self._light}
 
@@ -148,7 +147,6 @@ class Daemon:
         return {"ok": True, "detail": " ".join(lines)}
 
     def move(self, *, degrees: dict | None, steps: dict | None) -> dict:
-        from btfrig.planning.joint_steps import degrees_to_steps  # noqa: F401 - one rounding rule
         from btfrig.link.plan_gcode import degrees_for_steps
 
         if not degrees and not steps:
@@ -158,14 +156,14 @@ class Daemon:
         targets: dict[str, int] = dict(steps or {})
         for jid, deg in (degrees or {}).items():
             joint = self.rig.joints[jid]
-            targets[jid] = round(Fraction(str(deg)) * joint.steps_per_degree)
+            targets[jid] = joint.degrees_to_steps(deg)  # the planner's one rounding rule
         words = []
         for jid, target in targets.items():
             joint = self.rig.joints[jid]
             travel = joint.travel_deg
-            deg = Fraction(target) / joint.steps_per_degree
+            deg = joint.steps_to_degrees(target)
             if travel is not None and not (travel.min <= deg <= travel.max):
-                raise ValueError(f"{jid}: {float(deg):g}° is outside its travel {travel.min:g}..{travel.max:g}°")
+                raise ValueError(f"{jid}: {deg:g}° is outside its travel {travel.min:g}..{travel.max:g}°")
             words.append(joint.gcode_axis + degrees_for_steps(target, joint.steps_per_degree, where=jid))
         lines = self._bench(lambda link: (link.send("G1 " + " ".join(words), check=True, timeout_s=300),
                                           link.send("M400", check=True, timeout_s=300)))
