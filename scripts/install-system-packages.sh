@@ -2,13 +2,15 @@
 # Installs the Debian packages btfrig builds and tests with. Everything comes from
 # Debian's archive: the AVR toolchain (gcc-avr 5.4, avr-libc), simavr for firmware in
 # the loop, doctest for the firmware's native unit tests, clang's libFuzzer for the
-# parser fuzz run, socat for pty plumbing.
+# parser fuzz run, socat for pty plumbing, chromium for the browser test of the daemon's
+# page (Playwright drives it; no browser is ever downloaded).
 set -euo pipefail
 packages=(
   gcc-avr avr-libc binutils-avr
   simavr libsimavr-dev libelf-dev pkg-config
   doctest-dev clang libclang-rt-14-dev
   socat python3-venv
+  chromium
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -3,7 +3,9 @@ a lab PC gets for what it asks wrong."""
 
 from __future__ import annotations
 
+import hashlib
 import json
+import threading
 from pathlib import Path
 
 import httpx
@@ -13,7 +15,7 @@ from btfrig.daemon.client import DaemonClient, DaemonError
 from tests.daemon_proc import TOKEN, ServedDaemon
 from tests.simrun import quick_rig
 
-END = ("stop",)
+END = ("session_ended",)
 
 
 @pytest.fixture(scope="module")
@@ -35,6 +37,7 @@ def test_a_whole_session_over_rest_gives_121_checked_frames(daemon, client) -> N
     assert plan["summary"]["captures"] == 121
     session = client.create_session(plan["id"], name="rest-btf-a")
     assert session["state"] == "created" and session["total"] == 121
+    followers = [Follower(daemon.url) for _ in range(20)]  # 20 lab PCs and pages watching
     client.start(session["id"])
     with pytest.raises(DaemonError) as second:  # one session at a time
         client.start(session["id"])
@@ -47,12 +50,18 @@ def test_a_whole_session_over_rest_gives_121_checked_frames(daemon, client) -> N
     for ev in client.events(last_event_id=0, until=END, timeout_s=900):
         if ev.get("session") == "rest-btf-a":
             events.append(ev)
-    stop = events[-1]
+    assert events[-1] == {**events[-1], "type": "session_ended", "state": "complete"}
+    stop = events[-2]
     assert stop["type"] == "stop" and stop["exit_status"] == "complete", stop
     stored = [e for e in events if e["type"] == "frame_stored" and e["shot"].startswith("capture:")]
     assert sorted(e["capture"] for e in stored) == list(range(121))
     ids = [e["id"] for e in events]
     assert ids == sorted(ids) and len(set(ids)) == len(ids)
+    seqs = [e["seq"] for e in events if "seq" in e]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # the journal's numbering: no gap
+    for f in followers:  # every follower saw exactly the same events, none missed
+        f.thread.join(timeout=120)
+        assert f.error is None and f.events == events
 
     manifest = client.manifest("rest-btf-a")
     assert manifest["format"] == "btfrig-dataset/1" and manifest["status"] == "complete"
@@ -60,14 +69,31 @@ def test_a_whole_session_over_rest_gives_121_checked_frames(daemon, client) -> N
     frames = [c for c in manifest["captures"] if c["status"] == "stored"]
     assert len(frames) == 121 and all(len(c["sha256"]) == 64 for c in frames)
     raw = client.frame("rest-btf-a", 0)
-    import hashlib
-
     assert hashlib.sha256(raw).hexdigest() == frames[0]["sha256"]
     state = client.session("rest-btf-a")
     assert state["done"] == 121 and state["state"] == "complete"
     assert all(c["status"] == "done" for c in state["captures"])
     thumb = client.http.get("/api/datasets/rest-btf-a/frames/0/thumbnail.jpg")
     assert thumb.status_code == 200 and thumb.content[:2] == b"\xff\xd8"
+
+
+class Follower:
+    """One more client following the event stream in a thread of its own."""
+
+    def __init__(self, url: str) -> None:
+        self.events: list[dict] = []
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._run, args=(url,), daemon=True)
+        self.thread.start()
+
+    def _run(self, url: str) -> None:
+        try:
+            with DaemonClient(url, timeout_s=120) as c:  # reads need no token from this machine
+                for ev in c.events(last_event_id=0, until=END, timeout_s=900):
+                    if ev.get("session") == "rest-btf-a":
+                        self.events.append(ev)
+        except BaseException as exc:  # noqa: BLE001 - reported by the test
+            self.error = exc
 
 
 def test_bad_bodies_are_422_naming_the_field(daemon) -> None:
@@ -91,8 +117,9 @@ def test_bench_calls_move_the_rig_when_no_session_runs(daemon, client) -> None:
     assert before["connected"] and [j["id"] for j in before["joints"]] == ["S1", "S2", "S3", "S4"]
     client.move(degrees={"S1": 12.5, "S4": 40})
     after = {j["id"]: j for j in client.rig()["joints"]}
-    assert after["S1"]["degrees"] == pytest.approx(12.5, abs=0.01)
-    assert after["S4"]["degrees"] == pytest.approx(40, abs=0.01)
+    # The nearest microstep: half a step of S1 (1.8° / 16) and of S4 (behind its 9:120 gear).
+    assert after["S1"]["degrees"] == pytest.approx(12.5, abs=0.1125 / 2)
+    assert after["S4"]["degrees"] == pytest.approx(40, abs=0.1125 * 9 / 120 / 2)
     with pytest.raises(DaemonError) as out_of_travel:
         client.move(degrees={"S1": 85})
     assert out_of_travel.value.status == 422 and "S1" in str(out_of_travel.value.detail)
@@ -103,4 +130,4 @@ def test_bench_calls_move_the_rig_when_no_session_runs(daemon, client) -> None:
 def test_the_openapi_document_in_docs_is_current(daemon, repo: Path) -> None:
     served = httpx.get(daemon.url + "/api/openapi.json").json()
     written = json.loads((repo / "docs" / "rest-api.json").read_text())
-    assert served == written, "docs/rest-api.json is stale: run scripts/write-openapi.py"
+    assert served == written, "docs/rest-api.json is stale: run .venv/bin/python scripts/write-openapi.py"

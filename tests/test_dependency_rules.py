@@ -37,7 +37,7 @@ RULES = (
     Rule("the host package never imports the simulator (`btfrig sim` is an entry point)",
          ("btfrig",), ("btfrig_sim",)),
     Rule("nothing imports the daemon (it sits on top; only its own CLI command starts it)",
-         ("btfrig",), ("btfrig.daemon",), exempt=("btfrig.daemon", "btfrig.commands.daemon")),
+         ("btfrig",), ("btfrig.daemon",), exempt=("btfrig.daemon", "btfrig.commands.serve")),
     Rule("processing never imports the link (it works on datasets, never on the rig)",
          ("btfrig.processing",), ("btfrig.link",)),
     Rule("planning is pure computation: it imports only the core and itself",
@@ -143,7 +143,7 @@ def test_every_rule_catches_a_violation(tmp_path):
     _write(pkg, "iqm/vdp.py", "import importlib\nrig = importlib.import_module('btfrig.rig')\n")
     _write(pkg, "rig.py", "from btfrig.planning import kinematics\n")
     # Allowed, so not reported: the daemon's own CLI command, the link using planning.
-    _write(pkg, "commands/daemon.py", "from btfrig.daemon import app\n")
+    _write(pkg, "commands/serve.py", "from btfrig.daemon import app\n")
     _write(pkg, "link/plan_gcode.py", "from btfrig.planning.plan_file import Plan\n")
 
     found = violations(pkg)
@@ -156,7 +156,7 @@ def test_every_rule_catches_a_violation(tmp_path):
     assert "btfrig/link/riglink.py:1: btfrig.link.riglink imports btfrig.session" in text
     assert "btfrig/iqm/vdp.py:2: btfrig.iqm.vdp imports btfrig.rig" in text
     assert "btfrig/rig.py:1: btfrig.rig imports btfrig.planning" in text
-    assert "commands/daemon.py" not in text and "plan_gcode.py" not in text
+    assert "commands/serve.py" not in text and "plan_gcode.py" not in text
     assert all(line.count("(rule: ") == 1 for line in found)
 
 

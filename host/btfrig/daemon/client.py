@@ -5,7 +5,7 @@
 >>> plan = rig.create_plan("btf-a")                        # doctest: +SKIP
 >>> session = rig.create_session(plan["id"])               # doctest: +SKIP
 >>> rig.start(session["id"])                               # doctest: +SKIP
->>> for event in rig.events(until=("session_completed", "session_aborted")):  # doctest: +SKIP
+>>> for event in rig.events(until=("session_ended",)):  # doctest: +SKIP
 ...     print(event["type"], event.get("capture"))
 
 Every call raises `DaemonError` with the HTTP status and the daemon's message when the

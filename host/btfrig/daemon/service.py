@@ -246,6 +246,14 @@ class Daemon:
             self._current, self._last_frame = None, None
             self._unsubscribe = engine.subscribe(self._on_session_event)
             engine.start()
+            threading.Thread(target=self._watch, args=(engine, session_id), name="session-watch", daemon=True).start()
+
+    def _watch(self, engine: RunEngine, session_id: str) -> None:
+        """After the engine's thread ends (its manifest written, the board let go of), one
+        `session_ended` event: a client that waits for it reads a settled dataset."""
+        state = engine.wait()
+        self.hub.publish({"type": "session_ended", "session": session_id, "state": state,
+                          "timing": dict(engine.timing), "captures": len(engine.plan.captures)})
 
     @staticmethod
     def _finished(dataset: Dataset) -> bool:
