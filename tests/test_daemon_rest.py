@@ -101,7 +101,7 @@ def test_bad_bodies_are_422_naming_the_field(daemon) -> None:
     r = httpx.post(daemon.url + "/api/plans", json={"scheme": "btf-a", "polcy": "skip"}, headers=h)
     assert r.status_code == 422 and any(e["field"] == "polcy" for e in r.json()["detail"])
     r = httpx.post(daemon.url + "/api/plans", json={"scheme": "nosuch:scheme"}, headers=h)
-    assert r.status_code == 422 and "nosuch" in r.json()["detail"]
+    assert r.status_code == 422 and "nosuch" in r.json()["detail"][0]["reason"]
     r = httpx.post(daemon.url + "/api/rig/move", json={"degrees": {"S9": 1}}, headers=h)
     assert r.status_code == 422 and any("S9" in json.dumps(e) or "degrees" in e["field"] for e in r.json()["detail"])
     r = httpx.post(daemon.url + "/api/rig/move", json={"degrees": {"S1": 1e6}}, headers=h)

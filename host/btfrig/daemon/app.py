@@ -14,20 +14,37 @@ from fastapi import Depends, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import btfrig
 from btfrig.errors import BtfrigError, ConfigError
 
 from .auth import TokenGuard
 from .routes import datasets, events, meta, plans, rig, sessions
+from .models import Problem
 from .service import Conflict, Daemon, NotFound
 
 API_VERSION = "1"
 
+# Every route may answer these; documenting them once keeps the schema honest for clients
+# (and for schemathesis, which checks that no undocumented status code comes back).
+COMMON_RESPONSES = {
+    401: {"model": Problem, "description": "a mutating call without the daemon's bearer token"},
+    404: {"model": Problem, "description": "no such plan, session, dataset, capture or file"},
+    409: {"model": Problem, "description": "a conflict: a session runs, or the rig refused"},
+}
+
+
+def field_errors(field: str, reason: str, kind: str = "value_error") -> list[dict]:
+    """One 422 body shape for every bad input: a list of {field, reason} (with FastAPI's
+    loc/msg/type beside them, so it also fits the schema's HTTPValidationError)."""
+    loc = ["body", *field.split(".")] if field else ["body"]
+    return [{"field": field, "reason": reason, "loc": loc, "msg": reason, "type": kind}]
+
 
 def create_app(daemon: Daemon, token: str) -> FastAPI:
     guard = TokenGuard(token)
-    app = FastAPI(title="btfrig daemon", version=btfrig.__version__,
+    app = FastAPI(title="btfrig daemon", version=btfrig.__version__, responses=COMMON_RESPONSES,
                   description="Drive the BTF rig: bench moves, plans, capture sessions, datasets and "
                               "their live events. Mutating calls need `Authorization: Bearer TOKEN`.",
                   openapi_url="/api/openapi.json", docs_url="/api/docs", redoc_url=None)
@@ -60,11 +77,19 @@ def create_app(daemon: Daemon, token: str) -> FastAPI:
 
     @app.exception_handler(ConfigError)
     async def bad_config(_: Request, exc: ConfigError) -> JSONResponse:
-        return JSONResponse({"detail": " ".join(str(exc).split())}, status_code=422)
+        return JSONResponse({"detail": field_errors("", " ".join(str(exc).split()))}, status_code=422)
 
     @app.exception_handler(ValueError)
     async def bad_value(_: Request, exc: ValueError) -> JSONResponse:
-        return JSONResponse({"detail": str(exc)}, status_code=422)
+        field = getattr(exc, "field", "")
+        return JSONResponse({"detail": field_errors(field, str(exc))}, status_code=422)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        if exc.status_code == 400:  # a body that is not JSON at all: a bad body like any other
+            return JSONResponse({"detail": field_errors("", f"the body is not valid JSON: {exc.detail}",
+                                                        "json_invalid")}, status_code=422)
+        return JSONResponse({"detail": exc.detail}, status_code=exc.status_code, headers=exc.headers)
 
     @app.exception_handler(BtfrigError)
     async def rig_refused(_: Request, exc: BtfrigError) -> JSONResponse:

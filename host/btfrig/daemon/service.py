@@ -21,7 +21,7 @@ from pathlib import Path
 from btfrig.errors import BtfrigError
 from btfrig.rig import Rig, load_rig
 from btfrig.session import (Dataset, RunEngine, SessionOptions, WatchedFolder, device_spec, read_journal)
-from btfrig.session.device import PortDevice, SimDevice
+from btfrig.session.device import DeviceError, PortDevice, SimDevice
 
 from .event_hub import EventHub
 from .plans import PlanStore, plan_captures
@@ -36,6 +36,14 @@ class Conflict(BtfrigError):
 
 class NotFound(BtfrigError):
     """No such plan, session or dataset."""
+
+
+class BadField(ValueError):
+    """A well-formed request whose value the rig cannot take (a 422 naming the field)."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        super().__init__(reason)
+        self.field = field
 
 
 class Daemon:
@@ -66,10 +74,7 @@ class Daemon:
 
     # ------------------------------------------------------------------ lifetime
     def open(self) -> None:
-        if self.spec["kind"] == "sim":
-            self._device = SimDevice(self.spec, rig_file=self.rig_path, frames_dir=Path(self.spec["frames"]))
-        else:
-            self._device = PortDevice(self.spec)
+        self._device = self._new_device()
         self.hub.publish({"type": "daemon_started", "device": self.device_name,
                           "resumable": self.resumable()})
 
@@ -83,6 +88,24 @@ class Daemon:
             self._close_link()
         if self._device is not None:
             self._device.close()
+
+    def _new_device(self) -> PortDevice | SimDevice:
+        if self.spec["kind"] == "sim":
+            return SimDevice(self.spec, rig_file=self.rig_path, frames_dir=Path(self.spec["frames"]))
+        return PortDevice(self.spec)
+
+    def _connect(self):
+        """A new link to the board. A simulator whose process has gone (the simulated
+        cable pulled) is started again, as a technician would plug the cable back in."""
+        try:
+            return self._device.connect()
+        except DeviceError:
+            if self.spec["kind"] != "sim":
+                raise
+            self._device.close()
+            self._device = self._new_device()
+            self.hub.publish({"type": "device_restarted", "device": self.device_name})
+            return self._device.connect()
 
     @property
     def device_open(self) -> bool:
@@ -103,7 +126,7 @@ class Daemon:
         if self._link is None:
             if self._device is None:
                 raise Conflict("the daemon has no device open")
-            self._link = self._device.connect()
+            self._link = self._connect()
         return self._link
 
     def _bench(self, fn):
@@ -150,9 +173,10 @@ class Daemon:
         from btfrig.link.plan_gcode import degrees_for_steps
 
         if not degrees and not steps:
-            raise ValueError("give degrees or steps for at least one joint")
+            raise BadField("degrees", "give degrees or steps for at least one joint")
         if degrees and steps and set(degrees) & set(steps):
-            raise ValueError(f"joint {sorted(set(degrees) & set(steps))[0]} is given both in degrees and in steps")
+            both = sorted(set(degrees) & set(steps))[0]
+            raise BadField(f"steps.{both}", f"joint {both} is given both in degrees and in steps")
         targets: dict[str, int] = dict(steps or {})
         for jid, deg in (degrees or {}).items():
             joint = self.rig.joints[jid]
@@ -163,7 +187,8 @@ class Daemon:
             travel = joint.travel_deg
             deg = joint.steps_to_degrees(target)
             if travel is not None and not (travel.min <= deg <= travel.max):
-                raise ValueError(f"{jid}: {deg:g}° is outside its travel {travel.min:g}..{travel.max:g}°")
+                unit = "degrees" if degrees and jid in degrees else "steps"
+                raise BadField(f"{unit}.{jid}", f"{jid}: {deg:g}° is outside its travel {travel.min:g}..{travel.max:g}°")
             words.append(joint.gcode_axis + degrees_for_steps(target, joint.steps_per_degree, where=jid))
         lines = self._bench(lambda link: (link.send("G1 " + " ".join(words), check=True, timeout_s=300),
                                           link.send("M400", check=True, timeout_s=300)))
@@ -237,7 +262,7 @@ class Daemon:
                 if self._finished(dataset):
                     raise Conflict(f"session {session_id} is complete; nothing to resume")
             self._close_link()
-            engine = RunEngine(dataset, connect=self._device.connect,
+            engine = RunEngine(dataset, connect=self._connect,
                                frames=WatchedFolder(self._device.frames_dir), device=self.spec,
                                options=SessionOptions(**self.options.as_dict()))
             self._engine, self._session_id = engine, session_id

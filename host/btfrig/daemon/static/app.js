@@ -37,7 +37,9 @@ async function api(method, path, body) {
   try { data = text ? JSON.parse(text) : null; } catch (e) { data = { detail: text }; }
   if (!r.ok) {
     const detail = data && data.detail;
-    const msg = typeof detail === "string" ? detail : JSON.stringify(detail);
+    const msg = typeof detail === "string" ? detail
+      : Array.isArray(detail) ? detail.map((e) => (e.field ? e.field + ": " : "") + (e.reason || e.msg)).join("; ")
+      : JSON.stringify(detail);
     throw new Error(`${r.status}: ${msg}`);
   }
   return data;
