@@ -13,24 +13,27 @@ from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
 
+from btfrig import firmware_facts as facts
+from btfrig.planning.joint_steps import angle_to_steps, file_decimal
 from btfrig.rig import Rig, load_rig
 
-# RAMPS 1.4 sockets on the Mega 2560 (docs/firmware-protocol.md, issue 3): STEP, DIR, EN.
-SOCKET_PINS = {
-    "X": ("F0", "F1", "D7"),
-    "Y": ("F6", "F7", "F2"),
-    "Z": ("L3", "L1", "K0"),
-    "E0": ("A4", "A6", "A2"),
-    "E1": ("C1", "C3", "C7"),
-}
-# End-stop connectors by socket: the light arm (E0) uses the Z_MIN / Z_MAX inputs.
-SWITCH_PINS = {"X": ("E5", "E4"), "Y": ("J1", "J0"), "E0": ("D3", "D2")}
+
+def harness_pin(pin: str) -> str:
+    """A facts pin ("D54 PF0") as the harness takes it: port letter and bit ("F0")."""
+    return pin.split()[1][1:]
+
+
+# The RAMPS pin map (firmware/facts.yaml, the source of the firmware's hw/pins.h) in the
+# harness's form: socket -> STEP, DIR, EN; socket -> MIN, MAX switch inputs (the light
+# arm on E0 uses RAMPS's Z_MIN / Z_MAX connectors).
+SOCKET_PINS = {s: tuple(harness_pin(p) for p in pins) for s, pins in facts.SOCKET_PINS.items()}
+SWITCH_PINS = {s: tuple(harness_pin(p) for p in pins) for s, pins in facts.SWITCH_PINS.items()}
+AXIS_ORDER = facts.AXIS_LETTERS
 # The label M119 uses for each joint's switches.
-SWITCH_LABELS = {"X": "x", "Y": "y", "Z": "z", "A": "a"}
-IR_PIN = "H3"        # D6, OC4A: Timer4 makes the carrier
-LIGHT_PIN = "H6"     # D9, the RAMPS MOSFET the firmware switches (hw/pins.h)
-ML_L3_US = (2000, 27830, 390, 1580, 410, 3580, 400)
-AXIS_ORDER = ("X", "Y", "Z", "A")
+SWITCH_LABELS = {letter: letter.lower() for letter in AXIS_ORDER}
+IR_PIN = harness_pin(facts.IR_PIN)
+LIGHT_PIN = harness_pin(facts.LIGHT_PIN)
+ML_L3_US = facts.ML_L3_US
 
 
 @dataclass(frozen=True)
@@ -64,8 +67,8 @@ def rig_model(rig: Rig | Path | str | None = None) -> RigModel:
         spd = joint.steps_per_degree
         lo = hi = None
         if joint.endstop is not None:
-            lo = math.floor(Fraction(str(joint.endstop.min_deg)) * spd)
-            hi = math.ceil(Fraction(str(joint.endstop.max_deg)) * spd)
+            lo = math.floor(file_decimal(joint.endstop.min_deg) * spd)
+            hi = math.ceil(file_decimal(joint.endstop.max_deg) * spd)
         axes.append(AxisModel(joint_id, joint.gcode_axis, joint.ramps_socket, spd, lo, hi, joint.invert_direction))
     axes.sort(key=lambda a: AXIS_ORDER.index(a.letter))
     return RigModel(rig, tuple(axes))
@@ -78,7 +81,8 @@ POWER_UP_DEG = {"X": 0, "Y": 0, "Z": 0, "A": 60}
 
 
 def power_up_steps(model: RigModel) -> dict[str, int]:
-    return {a.letter: round(Fraction(POWER_UP_DEG.get(a.letter, 0)) * a.steps_per_degree) for a in model.axes}
+    """The motors' power-up positions, by the host's one rounding rule (joint_steps)."""
+    return {a.letter: angle_to_steps(model.rig.joints[a.joint], POWER_UP_DEG.get(a.letter, 0)) for a in model.axes}
 
 
 def harness_settings(model: RigModel, *, start_steps: dict[str, int] | None = None,
