@@ -33,7 +33,7 @@ def test_schemathesis_finds_no_server_error_and_no_schema_violation(daemon, tmp_
             "--header", f"Authorization: Bearer {TOKEN}",
             "--request-timeout", "120", "--workers", "1", "--seed", "1",
             "--phases", "examples,coverage,fuzzing", "--max-time", "150"]
-    run = subprocess.run(argv, capture_output=True, text=True, timeout=600)
+    run = subprocess.run(argv, capture_output=True, text=True, timeout=600, cwd=tmp_path)  # its .schemathesis/ cache
     out = run.stdout + run.stderr
     assert run.returncode == 0, out[-6000:]
     log = daemon.log.read_text()
