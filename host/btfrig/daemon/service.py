@@ -171,6 +171,7 @@ class Daemon:
 
     def move(self, *, degrees: dict | None, steps: dict | None) -> dict:
         from btfrig.link.plan_gcode import degrees_for_steps
+        from btfrig.planning.joint_steps import angle_to_steps
 
         if not degrees and not steps:
             raise BadField("degrees", "give degrees or steps for at least one joint")
@@ -180,7 +181,7 @@ class Daemon:
         targets: dict[str, int] = dict(steps or {})
         for jid, deg in (degrees or {}).items():
             joint = self.rig.joints[jid]
-            targets[jid] = joint.degrees_to_steps(deg)  # the planner's one rounding rule
+            targets[jid] = angle_to_steps(joint, deg)  # the planner's one rounding rule
         words = []
         for jid, target in targets.items():
             joint = self.rig.joints[jid]
