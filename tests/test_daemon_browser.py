@@ -48,7 +48,10 @@ def test_start_watch_pause_resume_and_see_a_fault(page) -> None:
     pg.wait_for_selector("#session-state.running", timeout=120_000)
     pg.wait_for_function("Number(document.getElementById('done').textContent) >= 3", timeout=180_000)
     assert number(pg, "left") == 121 - number(pg, "done")
-    assert pg.locator("#hemi-view circle.done").count() >= 1
+    # A direction turns "done" when all its captures are; while the first are shot, one is current.
+    assert pg.locator("#hemi-view circle.current").count() == 1
+    assert pg.locator("#hemi-light circle.current").count() == 1
+    assert pg.locator("#hemi-view circle").count() > 3
     assert pg.locator("#thumb").get_attribute("src").endswith("/thumbnail.jpg")
 
     pg.click("#btn-pause")
