@@ -68,7 +68,7 @@ def g28(fw: FirmwareTwin, c: Command) -> None:
     for i, letter in enumerate(AXIS_ORDER):
         if not (mask & (1 << i)) or fw.has_endstop[i] or c.has("P"):
             continue
-        fw.println(f"Error:{letter} has no endstop; use G28 {letter} P to take the present position as zero")
+        fw.println(f"echo:Refused: {letter} has no endstop; use G28 {letter} P to take the present position as zero")
         return
     if not mask:
         for i, letter in enumerate(AXIS_ORDER):
