@@ -13,7 +13,6 @@ link before the engine connects and the bench calls get 409 while the session ru
 
 from __future__ import annotations
 
-import re
 import threading
 from datetime import datetime, timezone
 from pathlib import Path
@@ -130,47 +129,44 @@ class Daemon:
         return self._link
 
     def _bench(self, fn):
+        """Runs fn(client) on the daemon's own link through the typed, checked rig client."""
+        from btfrig.link.rigclient import RigClient
+
         with self._lock:
             link = self._bench_link()
             try:
-                return fn(link)
+                return fn(RigClient(link, self.rig, timeout_s=300))
             except BtfrigError:
                 self._close_link()  # a link that failed is reopened next time, from a clean state
                 raise
 
     def rig_status(self) -> dict:
         joints = [{"id": jid, "steps": None, "degrees": None, "endstop": None} for jid in self.rig.joints]
-        connected = False
         if not self.session_running() and self._device is not None:
             try:
-                counts, switches = self._bench(lambda link: (link.counts(), _endstops(link.send("M119").lines)))
+                counts, switches = self._bench(lambda rig: (rig.counts(), rig.endstops()))
                 connected = True
-                for j in joints:
-                    joint = self.rig.joints[j["id"]]
-                    steps = counts.get(joint.gcode_axis)
-                    j["steps"] = steps
-                    j["degrees"] = None if steps is None else joint.steps_to_degrees(steps)
-                    j["endstop"] = switches.get(joint.gcode_axis.lower())
             except BtfrigError:
-                connected = False
+                counts, switches, connected = {}, {}, False
         else:
-            connected = self.session_running()
-            pose = self._session_pose()
-            for j in joints:
-                if pose and j["id"] in pose:
-                    joint = self.rig.joints[j["id"]]
-                    j["steps"] = pose[j["id"]]
-                    j["degrees"] = joint.steps_to_degrees(pose[j["id"]])
+            counts, switches, connected = self._pose or {}, {}, self.session_running()
+        for j in joints:
+            joint = self.rig.joints[j["id"]]
+            steps = counts.get(j["id"])
+            j["steps"] = steps
+            j["degrees"] = None if steps is None else joint.steps_to_degrees(steps)
+            letter = joint.gcode_axis.lower()
+            if joint.endstop is not None and switches:
+                j["endstop"] = bool(switches.get(f"{letter}_min") or switches.get(f"{letter}_max"))
         return {"device": self.device_name, "connected": connected, "busy_with_session": self.running_session_id(),
                 "rig_name": self.rig.name, "joints": joints, "light": self._light}
 
     def home(self) -> dict:
-        lines = self._bench(lambda link: link.send("G28", check=True, timeout_s=300).lines)
-        self.hub.publish({"type": "rig_homed"})
-        return {"ok": True, "detail": " ".join(lines)}
+        counts = self._bench(lambda rig: rig.home())
+        self.hub.publish({"type": "rig_homed", "counts": counts})
+        return {"ok": True, "detail": f"homed at {counts}"}
 
     def move(self, *, degrees: dict | None, steps: dict | None) -> dict:
-        from btfrig.link.plan_gcode import degrees_for_steps
         from btfrig.planning.joint_steps import angle_to_steps
 
         if not degrees and not steps:
@@ -180,29 +176,25 @@ class Daemon:
             raise BadField(f"steps.{both}", f"joint {both} is given both in degrees and in steps")
         targets: dict[str, int] = dict(steps or {})
         for jid, deg in (degrees or {}).items():
-            joint = self.rig.joints[jid]
-            targets[jid] = angle_to_steps(joint, deg)  # the planner's one rounding rule
-        words = []
+            targets[jid] = angle_to_steps(self.rig.joints[jid], deg)  # the planner's one rounding rule
         for jid, target in targets.items():
             joint = self.rig.joints[jid]
-            travel = joint.travel_deg
-            deg = joint.steps_to_degrees(target)
-            if travel is not None and not (travel.min <= deg <= travel.max):
+            travel, deg = joint.travel_deg, joint.steps_to_degrees(target)
+            if not (travel.min <= deg <= travel.max):
                 unit = "degrees" if degrees and jid in degrees else "steps"
                 raise BadField(f"{unit}.{jid}", f"{jid}: {deg:g}° is outside its travel {travel.min:g}..{travel.max:g}°")
-            words.append(joint.gcode_axis + degrees_for_steps(target, joint.steps_per_degree, where=jid))
-        lines = self._bench(lambda link: (link.send("G1 " + " ".join(words), check=True, timeout_s=300),
-                                          link.send("M400", check=True, timeout_s=300)))
-        self.hub.publish({"type": "rig_moved", "steps": targets})
-        return {"ok": True, "detail": " ".join(lines[0].lines)}
+        counts = self._bench(lambda rig: rig.move_to_steps(targets))  # checked by M114 afterwards
+        self.hub.publish({"type": "rig_moved", "counts": counts})
+        return {"ok": True, "detail": f"at {counts}"}
 
     def shutter(self) -> dict:
-        reply = self._bench(lambda link: link.send("M240", check=True))
-        self.hub.publish({"type": "rig_shutter"})
-        return {"lines": reply.lines}
+        settle_ms = round(self.rig.timing.settle_s * 1000)
+        shots = self._bench(lambda rig: rig.shoot(settle_ms))  # checked by the shutter counter
+        self.hub.publish({"type": "rig_shutter", "shots": shots})
+        return {"shots": shots, "lines": []}
 
     def light(self, on: bool) -> dict:
-        self._bench(lambda link: link.send(f"M355 S{1 if on else 0}", check=True))
+        self._bench(lambda rig: rig.light(on))  # checked by the firmware's light report
         self._light = on
         self.hub.publish({"type": "rig_light", "on": on})
         return {"ok": True, "detail": f"light {'on' if on else 'off'}"}
@@ -369,17 +361,3 @@ class Daemon:
 
     def current_session(self) -> dict | None:
         return self.session_state(self._session_id) if self._session_id else None
-
-
-_SWITCH = re.compile(r"^([a-z])_(min|max):\s*(\w+)", re.IGNORECASE)
-
-
-def _endstops(lines: list[str]) -> dict[str, bool]:
-    """M119's lines -> {axis letter: any switch of it triggered}."""
-    out: dict[str, bool] = {}
-    for line in lines:
-        m = _SWITCH.match(line.strip())
-        if m:
-            axis = m.group(1).lower()
-            out[axis] = out.get(axis, False) or m.group(3).upper() == "TRIGGERED"
-    return out
