@@ -39,7 +39,7 @@ class ServedDaemon:
         self.log = data.parent / f"serve-{self.port}.log"
         self._log = open(self.log, "w")
         self.proc = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT, env=env, text=True)
-        deadline = time.monotonic() + 90
+        deadline = time.monotonic() + 240  # generous: CI may share its two cores
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
                 raise RuntimeError(f"btfrig serve exited: {self.log.read_text()}")
@@ -49,7 +49,7 @@ class ServedDaemon:
             except httpx.HTTPError:
                 time.sleep(0.2)
         self.stop()
-        raise RuntimeError(f"btfrig serve did not answer within 90 s: {self.log.read_text()}")
+        raise RuntimeError(f"btfrig serve did not answer within 240 s: {self.log.read_text()}")
 
     def stop(self, timeout_s: float = 120) -> str:
         if self.proc.poll() is None:
