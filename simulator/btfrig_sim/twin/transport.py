@@ -113,6 +113,8 @@ class TwinPty:
         self._pump()  # while a command runs, feed() only puts the bytes on the wire
         if time.monotonic() >= self._hold_until:
             self._flush()
+        if self.speed <= 0:
+            return target  # no idle clock (speed 0): waits run in closed form, as before
         wall0, sim0 = self._anchor
         allowed = sim0 + (time.monotonic() - wall0 + LEAD_S) * self.speed
         if target <= allowed:
