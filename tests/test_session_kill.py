@@ -34,17 +34,17 @@ def test_sigkill_at_20_random_points_then_resume_gives_every_capture_once(rig_pa
     camera = tmp_path / "camera"
     dataset = tmp_path / "dataset"
     rng = random.Random(20261216)
-    timing = ["--frame-timeout", "60", "--no-progress"]
-    with SimServe(rig_path, camera, args=("--speed", "50")) as sim:
+    timing = ["--frame-timeout", "30", "--no-progress"]
+    with SimServe(rig_path, camera, args=("--speed", "50", "--camera-downscale", "8")) as sim:
         proc = subprocess.Popen(btfrig("session", "run", "--plan", plan_file, "--device", sim.port, "--frames", camera,
                                        "--out", dataset, "--darks", "1", *timing),
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         kills = []
         while len(kills) < KILLS:
-            # A random point: after 0-2 more frames are stored, then 0-10 more records.
-            stored = stored_frames(dataset) + rng.randint(0, 2)
+            # A random point: after 0-1 more frames are stored, then 0-8 more records.
+            stored = stored_frames(dataset) + rng.randint(0, 1)
             wait_until(lambda: stored_frames(dataset) >= stored or proc.poll() is not None, 240, f"{stored} frames")
-            target = journal_lines(dataset) + rng.randint(0, 10)
+            target = journal_lines(dataset) + rng.randint(0, 8)
             wait_until(lambda: journal_lines(dataset) >= target or proc.poll() is not None, 240,
                        f"journal line {target}")
             assert proc.poll() is None, f"the session ended before kill {len(kills) + 1}: {proc.stderr.read()}"

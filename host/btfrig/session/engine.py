@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Callable
 
 import btfrig
+from btfrig.errors import BtfrigError
 from btfrig.link.plan_gcode import approach_moves, degrees_for_steps, rig_setup_gcode, shutter_lines, check_rig_settings
 from btfrig.link.line_protocol import LinkError, Reply
 from btfrig.link.riglink import RigLink
@@ -132,6 +133,7 @@ class RunEngine:
         self._largest_frame = 0
         self._started_at: float | None = None
         self._captures_this_run = 0
+        self._shots_this_run = 0
         self._manifest_at = 0.0
         self._thread: threading.Thread | None = None
         self._journal = None
@@ -302,9 +304,7 @@ class RunEngine:
         if self._link is None:
             try:
                 self._link = self._connect()
-            except LinkError as exc:
-                raise SessionFault("board_lost", f"cannot connect to the board: {exc}") from None
-            except OSError as exc:
+            except (BtfrigError, OSError) as exc:  # LinkError, a simulator that is gone
                 raise SessionFault("board_lost", f"cannot connect to the board: {exc}") from None
             self._emit("connected", port=self._link.port_name, boot=self._link.boot_lines[:3])
         else:
@@ -313,7 +313,7 @@ class RunEngine:
             self._send(line)
         try:
             check_rig_settings(self.rig, self._send("M503").lines)
-        except btfrig.errors.BtfrigError as exc:
+        except BtfrigError as exc:
             raise SessionFault("settings_mismatch", str(exc)) from None
         self._emit("settings_checked", lines=len(rig_setup_gcode(self.rig)))
         self._home()
@@ -428,6 +428,7 @@ class RunEngine:
         now = time.time()
         self._outstanding.append(_Pending(shot, attempt, now))
         self._emit("shutter", capture=shot.capture, shot=shot.key, attempt=attempt, shutter_count=int(count))
+        self._shots_this_run += 1
         if shot.kind == "capture":
             self._captures_this_run += 1
 
@@ -812,11 +813,13 @@ class RunEngine:
                 pass
         self._close_link()
         self.frames.close()
-        with self._lock:
-            self._run_state = exit_status if exit_status in STATES else "failed"
-            self._wake.notify_all()
         try:
             self._emit("stop", exit_status=exit_status, reason=reason,
-                       captures_stored=self.status()["captures_stored"])
+                       captures_stored=self.status()["captures_stored"], shots_this_run=self._shots_this_run,
+                       timing={k: round(v, 4) for k, v in self.timing.items()})
         finally:
+            # The final state shows only once the journal and the manifest say so.
+            with self._lock:
+                self._run_state = exit_status if exit_status in STATES else "failed"
+                self._wake.notify_all()
             self._journal.close()

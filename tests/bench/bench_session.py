@@ -1,0 +1,74 @@
+"""Session benchmark: the azari22 x azari22 session (484 captures) on the twin.
+
+Two figures (the "session" section of docs/benchmarks.md):
+
+- Simulated time from the first capture's shutter to the last, against the plan's own
+  time model over the same span: the move times (settle included) of captures 2..484
+  plus one exposure each. Target <= 1.03. The twin's idle clock is stopped (`--speed
+  0`), so simulated time is what the rig's commands take; the host's own time is the
+  second figure. The shutter times are the frames' capture times (the synthetic camera
+  stamps each DNG with the simulated time of its exposure).
+- The runner's own host overhead per shot: the run's wall time less the time it waited
+  for frames (the synthetic camera renders far slower than the twin moves), divided by
+  the shots. It includes every serial round trip to the twin, the journal's fsyncs, the
+  M114 checks and the frame bookkeeping. Target < 20 ms.
+
+Rerun: `.venv/bin/python -m pytest -q tests/bench/bench_session.py -s` (a few minutes:
+the camera renders 488 frames).
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import subprocess
+from pathlib import Path
+
+import yaml
+
+from btfrig.planning.plan_file import load_plan
+from btfrig.rig import load_rig
+from tests.bench.report import write_section
+from tests.sessionrun import btfrig
+
+
+def test_azari22_session_time_and_host_overhead(rig_path: Path, tmp_path: Path) -> None:
+    plan_file = tmp_path / "plan.yaml"
+    subprocess.run(btfrig("plan", "--scheme", "azari22:azari22", "--rig", rig_path, "--out", plan_file),
+                   check=True, capture_output=True)
+    plan = load_plan(plan_file)
+    rig = load_rig(rig_path)
+    dataset = tmp_path / "dataset"
+    done = subprocess.run(btfrig("session", "run", "--plan", plan_file, "--device", "sim", "--out", dataset,
+                                 "--darks", "1", "--no-progress", "--frame-timeout", "300",
+                                 "--sim-option=--speed=0", "--sim-option=--camera-downscale=8"),
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    manifest = yaml.safe_load((dataset / "dataset.yaml").read_text())
+    caps = manifest["captures"]
+    assert len(caps) == 484 and all(c["status"] == "stored" for c in caps)
+    times = [dt.datetime.fromisoformat(c["capture_time"]) for c in caps]
+    measured = (times[-1] - times[0]).total_seconds()
+    model = sum(c.move_time_s for c in plan.captures[1:]) + (len(plan.captures) - 1) * rig.camera.exposure_s
+    ratio = measured / model
+    stop = [json.loads(line) for line in (dataset / "journal.jsonl").read_text().splitlines()][-1]
+    timing, shots = stop["timing"], stop["shots_this_run"]
+    overhead_ms = (timing["run_s"] - timing["frame_wait_s"]) / shots * 1000
+    link_ms = timing["link_s"] / shots * 1000
+    write_section("session", f"""## Session runner (tests/bench/bench_session.py)
+
+azari22 x azari22, {len(caps)} captures + 2 darks, default rig, `btfrig session run --device sim` on the twin:
+
+| figure | value | target |
+|---|---|---|
+| first to last shutter, simulated | {measured:.1f} s ({measured / 60:.1f} min) | |
+| plan model over that span (moves with settle + one exposure each) | {model:.1f} s | |
+| ratio | {ratio:.4f} | <= 1.03 |
+| runner's host overhead per shot (wall, frame waits excluded) | {overhead_ms:.1f} ms | < 20 ms |
+| of which serial round trips to the twin | {link_ms:.1f} ms | |
+| whole run, wall (the synthetic camera's rendering dominates) | {timing['run_s']:.0f} s | |
+
+Rerun: `.venv/bin/python -m pytest -q tests/bench/bench_session.py -s`.""")
+    print(f"session bench: {measured:.1f} s vs model {model:.1f} s (ratio {ratio:.4f}); host overhead {overhead_ms:.1f} ms/shot")
+    assert ratio <= 1.03
+    assert overhead_ms < 20
