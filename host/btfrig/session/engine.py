@@ -129,6 +129,7 @@ class RunEngine:
         self._ingest_stop = threading.Event()
         self._ingest: threading.Thread | None = None
         self._last_arrival = 0.0
+        self._last_ping = 0.0
         self._last_frame: str | None = None
         self._largest_frame = 0
         self._started_at: float | None = None
@@ -307,8 +308,12 @@ class RunEngine:
             except (BtfrigError, OSError) as exc:  # LinkError, a simulator that is gone
                 raise SessionFault("board_lost", f"cannot connect to the board: {exc}") from None
             self._emit("connected", port=self._link.port_name, boot=self._link.boot_lines[:3])
+            live = None
         else:
             self._send("M999 S1", allow_stopped=True)  # leave a stopped state (end-stop hit, failed homing)
+            # The board did not restart: its counts are where the joints stopped (an
+            # end-stop hit stops every joint mid-move), the switchless one included.
+            live = self._counts()
         for line in rig_setup_gcode(self.rig):
             self._send(line)
         try:
@@ -316,10 +321,10 @@ class RunEngine:
         except BtfrigError as exc:
             raise SessionFault("settings_mismatch", str(exc)) from None
         self._emit("settings_checked", lines=len(rig_setup_gcode(self.rig)))
-        self._home()
+        self._home(live)
         self._needs_homing = False
 
-    def _home(self) -> None:
+    def _home(self, live: dict[str, int] | None) -> None:
         s3 = self._turntable_joint()
         state = self._state
         if not state.turntable_zeroed:
@@ -330,7 +335,8 @@ class RunEngine:
         else:
             z_steps = None
             if s3:
-                z_steps = self._turntable_steps(s3)
+                from_board = live.get(s3) if live and self.options.turntable_deg is None else None
+                z_steps = from_board if from_board is not None else self._turntable_steps(s3)
             self._send("G28", homing=True)
             if s3:
                 deg = degrees_for_steps(z_steps, self.rig.joints[s3].steps_per_degree, where="turntable")
@@ -619,6 +625,7 @@ class RunEngine:
                 if not block:
                     return
                 self._check_missing()
+                self._ping_while_waiting()
                 with self._lock:
                     if self._abort:
                         raise SessionAborted("aborted by the operator")
@@ -634,6 +641,15 @@ class RunEngine:
                 self._match(self._arrivals.get_nowait())
             except queue.Empty:
                 return
+
+    def _ping_while_waiting(self) -> None:
+        """Waiting long for the camera, the runner checks now and then that the board is
+        still there (a short dwell: a lost board is found while waiting, not after)."""
+        now = time.monotonic()
+        if self._link is None or now - max(self._last_arrival, self._last_ping) < 1.0:
+            return
+        self._last_ping = now
+        self._send("G4 P200")
 
     def _match(self, item: FrameCheck | BaseException) -> None:
         if isinstance(item, BaseException):
