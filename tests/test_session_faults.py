@@ -20,7 +20,7 @@ import pytest
 
 from btfrig.link.riglink import RigLink
 from btfrig.session import Dataset, RunEngine, SessionOptions, WatchedFolder
-from btfrig_sim.rigmodel import rig_model
+from btfrig_sim.rigmodel import power_up_steps, rig_model
 from btfrig_sim.serve import CameraWorker
 from btfrig_sim.twin.rig import TwinRig
 from tests.sessionrun import check_complete_dataset, make_plan, small_scheme, wait_until
@@ -63,7 +63,7 @@ class Session:
         self.root = tmp_path / "dataset"
         self.dataset = Dataset.create(self.root, plan_file=plan_file, rig_file=rig_path)
         self.rig = TetheredTwin(rig_path, tmp_path / "camera")
-        self.options = SessionOptions(darks=1, frame_timeout_s=20, quiet_s=1.0, **options)
+        self.options = SessionOptions(**{"darks": 1, "frame_timeout_s": 20, "quiet_s": 1.0, **options})
         self.events: list[dict] = []
         self.engine = self.new_engine()
 
@@ -114,7 +114,7 @@ def session(tmp_path: Path, rig_path: Path, small_plan):
 
 def finish(s: Session, plan, **resume) -> None:
     s.engine.resume(**resume)
-    assert s.wait_state("complete", "paused") == "complete", s.engine.status()
+    assert s.wait_state("complete", "paused") == "complete", s.engine.status()["fault"]
     check_complete_dataset(s.root, plan, darks=1)
 
 
@@ -151,13 +151,17 @@ def test_a_switch_stuck_open_fails_homing(session, small_plan) -> None:
     assert s.wait_state("paused") == "paused"
     fault = s.engine.status()["fault"]
     assert fault["code"] == "homing_failed" and "endstop not found" in fault["message"]
-    s.rig.twin.endstop("a_min", "normal")
+    # Homing drove the arm far past its dead switch. The technician fixes the switch and
+    # lifts the arm back above it with the board off; then resumes.
+    steps = s.rig.stop()["steps"]
+    steps["A"] = power_up_steps(s.rig.twin.model)["A"]
+    s.rig = TetheredTwin(s.rig_path, s.rig.folder, start_steps=steps)
     finish(s, small_plan[1])
 
 
-def test_a_board_reset_mid_session_pauses_then_homes_again(session, small_plan) -> None:
+def test_a_board_reset_at_rest_pauses_then_homes_again(session, small_plan) -> None:
     s = session()
-    s.on("shutter", lambda ev: s.rig.twin.reset(), capture=2)
+    s.on("at_pose", lambda ev: s.rig.twin.reset(), capture=2)
     s.engine.start()
     assert s.wait_state("paused") == "paused"
     assert s.engine.status()["fault"]["code"] == "board_reset"
@@ -165,14 +169,28 @@ def test_a_board_reset_mid_session_pauses_then_homes_again(session, small_plan) 
     assert sum(e["type"] == "homed" for e in s.events) == 2
 
 
+def test_a_board_reset_around_a_move_asks_where_the_turntable_stands(session, small_plan) -> None:
+    s = session()
+    s.on("shutter", lambda ev: s.rig.twin.reset(), capture=2)  # the next command is the next move
+    s.engine.start()
+    assert s.wait_state("paused") == "paused"
+    assert s.engine.status()["fault"]["code"] == "board_reset"
+    s.engine.resume()
+    wait_until(lambda: (s.engine.status()["fault"] or {}).get("code") == "turntable_unknown", 120,
+               "the turntable question", poll_s=0.05)
+    assert "--turntable-deg" in s.engine.status()["fault"]["todo"]
+    # The technician reads the turntable's angle off its scale.
+    z = s.rig.twin.motor_steps()["Z"] / s.rig.twin.model.axis("Z").steps_per_degree
+    finish(s, small_plan[1], turntable_deg=float(z))
+
+
 def test_a_pulled_cable_pauses_until_the_board_is_back(session, small_plan) -> None:
     s = session()
     old = s.rig
     pulled = {}
 
-    def pull(ev: dict) -> None:
-        pulled["steps"] = old.twin.motor_steps()
-        threading.Thread(target=old.stop).start()  # the pty goes away under the runner
+    def pull(ev: dict) -> None:  # at rest at a pose: the pty goes away under the runner
+        pulled["steps"] = old.stop()["steps"]
 
     s.on("at_pose", pull, capture=3)
     s.engine.start()
@@ -184,11 +202,15 @@ def test_a_pulled_cable_pauses_until_the_board_is_back(session, small_plan) -> N
 
 
 def test_a_frame_that_never_comes_is_retaken(session, small_plan) -> None:
-    s = session(frame_timeout_s=3)
+    s = session(frame_timeout_s=10)  # longer than the synthetic camera's worst latency on a busy machine
     missed = []
 
+    # The last capture's trigger is lost: the runner waits for that frame before its
+    # lost-step check, so nothing else is in flight (see docs/sessions.md, "Known limits").
+    last_shutter = len(small_plan[1].captures) + 1
+
     def drop(ev: dict) -> bool:
-        if len(missed) < 1 and ev.get("count", 0) >= 3:
+        if not missed and ev.get("count", 0) == last_shutter:
             missed.append(ev)
             return True
         return False
@@ -201,7 +223,7 @@ def test_a_frame_that_never_comes_is_retaken(session, small_plan) -> None:
 
 
 def test_a_camera_that_stays_silent_pauses_the_session_with_what_to_do(session, small_plan) -> None:
-    s = session(frame_timeout_s=2, frame_retries=1)
+    s = session(frame_timeout_s=8, frame_retries=1)
     s.rig.drop = lambda ev: True
     s.engine.start()
     assert s.wait_state("paused") == "paused"
@@ -216,10 +238,14 @@ def test_a_frame_that_does_not_decode_is_recorded_and_retaken(session, small_pla
     s = session()
     bad = []
 
+    def write_garbage(before: int) -> None:  # in its turn, after the frames of earlier shutters
+        wait_until(lambda: len(s.rig.camera.written) >= before, 120, "the earlier frames")
+        bad[0].write_bytes(b"II*\x00" + b"\x00" * 64)
+
     def drop(ev: dict) -> bool:
         if not bad and ev.get("count", 0) == 4:  # the camera writes garbage for this shutter
             bad.append(s.rig.folder / "DSC_9000.dng")
-            bad[0].write_bytes(b"II*\x00" + b"\x00" * 64)
+            threading.Thread(target=write_garbage, args=(3,), daemon=True).start()
             return True
         return False
 

@@ -119,6 +119,8 @@ class SessionState:
             self._high(r.get("capture_ts"))
         elif kind == "frame_rejected":
             self._high(r.get("capture_ts"))
+        elif kind == "camera_clock":  # the camera's clock went back: follow it
+            self.capture_high_water = r.get("capture_ts")
         elif kind == "invalidated":
             for key in r.get("shots", []):
                 self.stored.pop(key, None)

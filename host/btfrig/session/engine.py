@@ -223,7 +223,7 @@ class RunEngine:
     def run(self) -> str:
         """Runs until complete, aborted or failed (pauses wait inside); returns the state."""
         self._started_at = time.monotonic()
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         exit_status, reason = "failed", None
         self._journal = self.dataset.open_journal()
         try:
@@ -253,6 +253,7 @@ class RunEngine:
             raise
         finally:
             self.timing["run_s"] = time.perf_counter() - t0
+            self.timing["cpu_s"] = time.process_time() - cpu0  # this process, every thread
             self._shutdown(exit_status, reason)
         return self._run_state
 
@@ -302,18 +303,23 @@ class RunEngine:
     def _prepare(self) -> None:
         if self._link is not None and not self._needs_homing:
             return
+        live = None
+        if self._link is not None:
+            try:
+                self._send("M999 S1", allow_stopped=True)  # leave a stopped state (end-stop hit, failed homing)
+                # The board did not restart: its counts are where the joints stopped (an
+                # end-stop hit stops every joint mid-move), the switchless one included.
+                live = self._counts()
+            except SessionFault as exc:
+                if exc.fault.code not in ("board_lost", "board_reset"):
+                    raise
+                live = None  # the board went away meanwhile (_send closed the link): connect again
         if self._link is None:
             try:
                 self._link = self._connect()
             except (BtfrigError, OSError) as exc:  # LinkError, a simulator that is gone
                 raise SessionFault("board_lost", f"cannot connect to the board: {exc}") from None
             self._emit("connected", port=self._link.port_name, boot=self._link.boot_lines[:3])
-            live = None
-        else:
-            self._send("M999 S1", allow_stopped=True)  # leave a stopped state (end-stop hit, failed homing)
-            # The board did not restart: its counts are where the joints stopped (an
-            # end-stop hit stops every joint mid-move), the switchless one included.
-            live = self._counts()
         for line in rig_setup_gcode(self.rig):
             self._send(line)
         try:
@@ -644,12 +650,13 @@ class RunEngine:
 
     def _ping_while_waiting(self) -> None:
         """Waiting long for the camera, the runner checks now and then that the board is
-        still there (a short dwell: a lost board is found while waiting, not after)."""
+        still there (M105, which moves nothing and takes no time on the rig's clock), so
+        a lost board is found while waiting, not after."""
         now = time.monotonic()
         if self._link is None or now - max(self._last_arrival, self._last_ping) < 1.0:
             return
         self._last_ping = now
-        self._send("G4 P200")
+        self._send("M105")
 
     def _match(self, item: FrameCheck | BaseException) -> None:
         if isinstance(item, BaseException):
@@ -658,7 +665,14 @@ class RunEngine:
         self._last_arrival = time.monotonic()
         hw = self._state.capture_high_water
         if check.capture_ts is not None and hw is not None and check.capture_ts <= hw:
-            return self._reject(check, "stale", None)
+            self._reject(check, "stale", None)
+            if self._outstanding:
+                # Older than a frame already seen, while shots wait: a stale file, or the
+                # camera's clock went back. Either way no waiting shot can be matched
+                # for sure: follow the camera's clock and retake them all.
+                self._emit("camera_clock", capture_ts=check.capture_ts, previous_ts=hw)
+                self._retake_waiting(arrived=1)
+            return
         if not self._outstanding:
             return self._reject(check, "unexpected", None)
         pending = self._outstanding.popleft()
@@ -697,12 +711,18 @@ class RunEngine:
         started = max(oldest.fired, time.time() - (time.monotonic() - self._last_arrival)) if self._last_arrival else oldest.fired
         if time.time() - started < self.options.frame_timeout_s:
             return
-        # The camera missed a shutter, or stopped. Files still arriving could belong to
-        # any of the waiting shots: none is matched; all are retaken.
+        self._retake_waiting()
+
+    def _retake_waiting(self, *, arrived: int = 0) -> None:
+        """The camera missed a shutter, stopped, or its clock jumped. Files still arriving
+        could belong to any of the waiting shots: none is matched; all are retaken. As
+        many files as shots were waiting are set aside as they come (`arrived` came
+        already), or until none has come for a frame timeout (`quiet_s` at the least)."""
         waiting = list(self._outstanding)
         self._outstanding.clear()
-        quiet_until = time.monotonic() + self.options.quiet_s
-        while time.monotonic() < quiet_until:
+        quiet = max(self.options.quiet_s, self.options.frame_timeout_s)
+        quiet_until = time.monotonic() + quiet
+        while time.monotonic() < quiet_until and arrived < len(waiting):
             try:
                 item = self._arrivals.get(timeout=0.05)
             except queue.Empty:
@@ -710,7 +730,8 @@ class RunEngine:
             if isinstance(item, BaseException):
                 continue
             self._reject(item, "ambiguous", None)
-            quiet_until = time.monotonic() + self.options.quiet_s
+            arrived += 1
+            quiet_until = time.monotonic() + quiet
         worst = None
         for p in waiting:
             self._emit("frame_missing", capture=p.shot.capture, shot=p.shot.key, attempt=p.attempt,
