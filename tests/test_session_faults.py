@@ -68,7 +68,7 @@ class Session:
         self.engine = self.new_engine()
 
     def new_engine(self) -> RunEngine:
-        engine = RunEngine(self.dataset, connect=lambda: RigLink(self.rig.twin.path),
+        engine = RunEngine(self.dataset, connect=lambda: RigLink(self.rig.twin.path).connect(),
                            frames=WatchedFolder(self.rig.folder), device={"kind": "port", "port": "twin"},
                            options=self.options)
         engine.subscribe(self.events.append)
@@ -138,7 +138,7 @@ def test_a_switch_stuck_closed_is_an_endstop_hit(session, small_plan) -> None:
     s.on("homed", lambda ev: s.rig.twin.endstop("x_min", "closed"))
     s.engine.start()
     assert s.wait_state("paused") == "paused"
-    assert s.engine.status()["fault"]["code"] in ("endstop_hit", "homing_failed")
+    assert s.engine.status()["fault"]["code"] in ("endstop_hit", "homing_failed"), s.engine.status()["fault"]["message"]
     s.rig.twin.endstop("x_min", "normal")
     finish(s, small_plan[1])
     assert "endstop_hit" in s.faults() or "homing_failed" in s.faults()

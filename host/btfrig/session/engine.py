@@ -41,7 +41,7 @@ from typing import Callable
 import btfrig
 from btfrig.errors import BtfrigError
 from btfrig.link.plan_gcode import approach_moves, degrees_for_steps, rig_setup_gcode, shutter_lines, check_rig_settings
-from btfrig.link.line_protocol import LinkError, Reply
+from btfrig.link.line_protocol import BoardReset, LinkError, Reply
 from btfrig.link.riglink import RigLink
 from btfrig.planning import joint_steps
 
@@ -130,6 +130,8 @@ class RunEngine:
         self._ingest: threading.Thread | None = None
         self._last_arrival = 0.0
         self._last_ping = 0.0
+        self._endstop_report: str | None = None
+        self._endstop_seen: list[str] = []  # end-stop reports an allowed command met (the step check)
         self._last_frame: str | None = None
         self._largest_frame = 0
         self._started_at: float | None = None
@@ -319,6 +321,8 @@ class RunEngine:
                 self._link = self._connect()
             except (BtfrigError, OSError) as exc:  # LinkError, a simulator that is gone
                 raise SessionFault("board_lost", f"cannot connect to the board: {exc}") from None
+            if hasattr(self._link, "add_listener"):  # end-stop reports arrive on their own
+                self._link.add_listener(self._on_link_line)
             self._emit("connected", port=self._link.port_name, boot=self._link.boot_lines[:3])
         for line in rig_setup_gcode(self.rig):
             self._send(line)
@@ -509,11 +513,13 @@ class RunEngine:
                 target = dict(counts_before)
                 target[jid] = beyond
                 self._emit("move", shot=None, to=target, targets=[target], purpose="step_check", **{"from": counts_before})
+                self._endstop_seen = []
                 self._send("G1 " + " ".join(
                     f"{j.gcode_axis}{degrees_for_steps(target[k], j.steps_per_degree, where='step check')}"
-                    for k, j in self.rig.joints.items()))
+                    for k, j in self.rig.joints.items()), allow_stopped=True)
                 reply = self._send("M400", allow_stopped=True)
                 counts = self._counts()
+                reply.lines.extend(self._endstop_seen)
                 hit = counts[jid]
                 hits[jid] = {"expected": expected, "hit": hit}
                 if not any(f"Endstop hit: {joint.gcode_axis}" in ln for ln in reply.lines):
@@ -757,8 +763,12 @@ class RunEngine:
         if self._link is None:
             raise SessionFault("board_lost", f"no link to the board while sending {line!r}")
         t0 = time.perf_counter()
+        resets = getattr(self._link, "resets", 0)
         try:
             reply = self._link.send(line, timeout_s=self.options.command_timeout_s)
+        except BoardReset as exc:
+            self._close_link()
+            raise SessionFault("board_reset", str(exc)) from None
         except LinkError as exc:
             text = str(exc)
             self._close_link()
@@ -767,9 +777,19 @@ class RunEngine:
             raise SessionFault("board_lost", text) from None
         finally:
             self.timing["link_s"] += time.perf_counter() - t0
-        for err in reply.errors:
+        if getattr(self._link, "resets", 0) != resets:
+            # The link renumbered after a reset (or reopened a lost port) on its own: the
+            # board has lost its position and homing, whatever this command's reply says.
+            self._close_link()
+            raise SessionFault("board_reset", f"the board reset (or its port was reopened) around {line!r}")
+        lines_seen = list(reply.errors)
+        report, self._endstop_report = self._endstop_report, None
+        if report:
+            lines_seen.insert(0, report)
+        for err in lines_seen:
             if "Endstop hit" in err:
                 if allow_stopped:
+                    self._endstop_seen.append(err)
                     continue
                 raise SessionFault("endstop_hit", f"{err.removeprefix('Error:')} during {line!r} (line {reply.line_number})")
             if "Homing failed" in err:
@@ -780,6 +800,10 @@ class RunEngine:
                 continue
             raise SessionFault("firmware_error", f"the firmware refused {line!r} (line {reply.line_number}): {err}")
         return reply
+
+    def _on_link_line(self, kind: str, line: str) -> None:
+        if kind == "endstop":
+            self._endstop_report = line
 
     def _send_lines(self, lines: list[str]) -> Reply:
         """Sends lines; returns the reply of the one that reported the shutter (else the last)."""
