@@ -1,0 +1,1 @@
+"""From RAW frames to a registered BTF database (docs/processing.md)."""
