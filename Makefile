@@ -8,7 +8,7 @@ PIP   := $(VENV)/bin/pip
 PIO   := $(VENV)/bin/pio
 STAMP := build/.stamp
 
-.PHONY: setup system venv firmware firmware-test fuzz-smoke harness test test-python demo bench clean
+.PHONY: setup system venv firmware firmware-test fuzz-smoke harness btf-extractor test test-python demo bench clean
 
 setup: system venv
 
@@ -43,7 +43,11 @@ fuzz-smoke: setup
 harness: setup
 	$(MAKE) -C simulator/simavr
 
-test-python: setup firmware harness
+# The reader the UBO2003 export is checked against, in its own venv (it pins numpy < 2).
+btf-extractor: setup
+	scripts/install-btf-extractor.sh
+
+test-python: setup firmware harness btf-extractor
 	$(PY) -m pytest -q tests --ignore=tests/bench
 
 test: firmware-test fuzz-smoke test-python

@@ -12,7 +12,7 @@ import math
 import cv2
 import numpy as np
 
-from btfrig.kinematics import camera_direction_world, light_direction_world, sample_rotation
+from btfrig.planning.kinematics import camera_direction_world, light_direction_world, sample_rotation
 
 from .colour import calibrate_colour, find_colorchecker, patch_means, srgb_preview
 from .dark import master_dark

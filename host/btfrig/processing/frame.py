@@ -110,7 +110,7 @@ def process_frame(
         Geometry (with the camera's pose in the rig frame), flat field + light, colour.
     markers : HolderMarkers, keyword-only
     sample_rotation_world : (3, 3) array, keyword-only
-        The sample's rotation from the achieved joint angles (btfrig.kinematics); used
+        The sample's rotation from the achieved joint angles (btfrig.planning.kinematics); used
         when the markers are hidden or too oblique.
     exposure_s : float, keyword-only
     dark : MasterDark, keyword-only
@@ -165,6 +165,7 @@ def process_frame(
         method = "pose"
         info["obliquity_deg"] = round(view_obliquity_deg(h, geo), 2)
     info["registration"] = method
+    info["homography"] = np.round(h, 9).tolist()
 
     map_x, map_y = normtexture_maps(h, geo, size=size, sample_mm=sample_mm)
     hgt, wid = m.data.shape

@@ -72,6 +72,8 @@ class Mosaic:
 def _open(path: str | Path):
     import rawpy
 
+    if not Path(path).is_file():
+        raise NotARawError(f"{path}: no such file")
     try:
         return rawpy.imread(str(path))
     except FileNotFoundError:

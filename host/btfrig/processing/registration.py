@@ -14,7 +14,7 @@ blurred black square inwards by about half a pixel, the same at every corner, so
 intersection of the diagonals stays where the centre is.
 
 When markers are hidden or seen too obliquely to trust, the homography comes from the
-pose instead: the sample's rotation from the achieved joint angles (btfrig.kinematics)
+pose instead: the sample's rotation from the achieved joint angles (btfrig.planning.kinematics)
 and the camera's pose in the rig's frame from the geometric calibration.
 
 Texel convention (as the Bonn BTF database and btfrig's ground truth): row 0 is the

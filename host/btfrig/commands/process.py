@@ -1,0 +1,67 @@
+"""`btfrig process DATASET`: every stored capture to a normtexture in DATASET/textures.zarr.
+
+    btfrig process DATASET --calibration CALIBRATION_DIR [--scheduler ADDRESS] [--workers N] [--follow]
+
+Idempotent (a capture done with the same calibration is not redone), resumes after a
+crash, and reprocesses everything given another calibration. `--follow` keeps going
+while the session captures, until its journal says it stopped. `--scheduler` runs the
+frames on a Dask distributed cluster instead of a local process pool (docs/processing.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from btfrig.errors import BtfrigError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("process", help="process a dataset's RAW frames into registered normtextures (textures.zarr)",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("dataset", type=Path, metavar="DATASET")
+    p.add_argument("--calibration", type=Path, default=None, metavar="DIR", help="calibration directory (default: the one used last time)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask distributed scheduler, e.g. tcp://10.0.0.5:8786")
+    p.add_argument("--workers", type=int, default=None, help="local process pool size (default: CPU count)")
+    p.add_argument("--size", type=int, default=1024, help="normtexture side in texels (default 1024)")
+    p.add_argument("--follow", action="store_true", help="keep processing while the session captures, until it stops")
+    p.add_argument("--json", action="store_true", help="print a JSON summary instead of a progress bar")
+    p.set_defaults(func=run)
+
+
+def progress_bar(enabled: bool, label: str):
+    """A rich progress bar as a (done, total) callback, and the context that shows it."""
+    from contextlib import nullcontext
+
+    if not enabled:
+        return None, nullcontext()
+    from rich.progress import Progress
+
+    bar = Progress(transient=False)
+    task = bar.add_task(label, total=None)
+
+    def update(done: int, total: int) -> None:
+        bar.update(task, completed=done, total=total)
+
+    return update, bar
+
+
+def run(args: argparse.Namespace) -> int:
+    from btfrig.processing.pipeline import process_dataset
+
+    if args.workers is not None and args.workers < 1:
+        raise BtfrigError(f"--workers must be at least 1, got {args.workers}")
+    update, shown = progress_bar(not args.json, f"processing {args.dataset}")
+    with shown:
+        summary = process_dataset(args.dataset, args.calibration, scheduler=args.scheduler, workers=args.workers,
+                                  size=args.size, follow=args.follow, progress=update)
+    report = {"processed": len(summary.processed), "already_done": len(summary.skipped),
+              "failed": {str(k): v for k, v in summary.failed.items()}}
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(f"processed {report['processed']}, already done {report['already_done']}, failed {len(summary.failed)}")
+        for capture, error in sorted(summary.failed.items()):
+            print(f"  capture {capture}: {error}")
+    return 1 if summary.failed else 0
