@@ -2,10 +2,9 @@
 #include "hal.h"
 #include "machine.h"
 #include "print.h"
+#include "rig_defaults.h"
 
 namespace machine_detail {
-
-namespace {
 
 // "Error:M350 X out of range [1, 256]: 0"
 bool in_range(uint16_t code, char letter, const GcodeWord& w, int64_t lo, int64_t hi,
@@ -32,6 +31,8 @@ bool in_range(uint16_t code, char letter, const GcodeWord& w, int64_t lo, int64_
     println();
     return false;
 }
+
+namespace {
 
 void echo_code(uint16_t code) {
     print(FS("echo:M"));
@@ -143,7 +144,7 @@ void m92(const GcodeCommand& c) {
     StepRatio r[kAxes];
     for (uint8_t i = 0; i < kAxes; ++i) {
         const char l = kAxisLetters[i];
-        if (c.has_value(l) && (!in_range(92, l, c[l], 1, 4000000000LL, false) ||
+        if (c.has_value(l) && (!in_range(92, l, c[l], kStepsPerDegreeMicroMin, kStepsPerDegreeMicroMax, false) ||
                                !ratio_from_micro(c.micro(l), &r[i])))
             return;
     }
@@ -161,7 +162,7 @@ void m350(const GcodeCommand& c) {
     if (!any_axis(c)) return report_m350();
     for (uint8_t i = 0; i < kAxes; ++i) {
         const char l = kAxisLetters[i];
-        if (c.has_value(l) && !in_range(350, l, c[l], 1, 256, true)) return;
+        if (c.has_value(l) && !in_range(350, l, c[l], kMicrostepsMin, kMicrostepsMax, true)) return;
     }
     if (!wait_motion()) return;
     uint8_t mask = 0;
@@ -188,9 +189,9 @@ void m730(const GcodeCommand& c) {
         return;
     }
     if (!setting) return report_m730(static_cast<uint8_t>(axis));
-    if ((c.has_value('S') && !in_range(730, 'S', c['S'], 1, 10000, true)) ||
-        (c.has_value('T') && !in_range(730, 'T', c['T'], 1, 1000, true)) ||
-        (c.has_value('P') && !in_range(730, 'P', c['P'], 1, 1000, true)))
+    if ((c.has_value('S') && !in_range(730, 'S', c['S'], kFullStepsPerRevMin, kFullStepsPerRevMax, true)) ||
+        (c.has_value('T') && !in_range(730, 'T', c['T'], kGearTeethMin, kGearTeethMax, true)) ||
+        (c.has_value('P') && !in_range(730, 'P', c['P'], kGearTeethMin, kGearTeethMax, true)))
         return;
     if (!wait_motion()) return;
     AxisSettings& a = g.settings.axis[axis];
@@ -206,7 +207,7 @@ void m208(const GcodeCommand& c) {
     const bool minima = c.has_value('S') && c.integer('S') == 1;
     Settings before = g.settings;
     set_axes(c, 208, minima ? &AxisSettings::soft_min_udeg : &AxisSettings::soft_max_udeg,
-             -2000000000LL, 2000000000LL);
+             kAngleMicroMin, kAngleMicroMax);
     for (uint8_t i = 0; i < kAxes; ++i) {
         const AxisSettings& a = g.settings.axis[i];
         if (a.soft_min_udeg < a.soft_max_udeg) continue;
@@ -246,6 +247,41 @@ void load() {
     print_echo(FS("Settings loaded"));
 }
 
+// What this build fixed at compile time (rig_defaults.h), so the host can refuse a board
+// built for another rig: a comment line (a replayed M503 skips it), per axis I = DIR
+// inverted, H = home side (-1 min, 1 max, 0 no switch), L = switch active low.
+constexpr uint8_t mask_of(const bool (&flags)[kAxes]) {
+    return static_cast<uint8_t>(flags[0] | flags[1] << 1 | flags[2] << 2 | flags[3] << 3);
+}
+constexpr uint8_t kInvertMask = mask_of(rig_defaults::kInvertDir);
+constexpr uint8_t kSwitchMask = mask_of(rig_defaults::kHasEndstop);
+constexpr uint8_t kActiveLowMask = mask_of(rig_defaults::kEndstopActiveLow);
+constexpr uint8_t kHomeMaxMask = static_cast<uint8_t>(
+    (rig_defaults::kHomeDir[0] > 0) | (rig_defaults::kHomeDir[1] > 0) << 1 |
+    (rig_defaults::kHomeDir[2] > 0) << 2 | (rig_defaults::kHomeDir[3] > 0) << 3);
+
+void report_rig() {
+    print(FS("echo:; rig "));
+    print(rig_defaults::kRigName);
+    print_char(':');
+    for (uint8_t i = 0; i < kAxes; ++i) {
+        const uint8_t bit = static_cast<uint8_t>(1 << i);
+        const bool has_switch = kSwitchMask & bit;
+        print_char(' ');
+        print_char(kAxisLetters[i]);
+        print(FS(" I"));
+        print_char((kInvertMask & bit) ? '1' : '0');
+        print(FS(" H"));
+        if (has_switch && !(kHomeMaxMask & bit)) print_char('-');
+        print_char(has_switch ? '1' : '0');
+        if (has_switch) {
+            print(FS(" L"));
+            print_char((kActiveLowMask & bit) ? '1' : '0');
+        }
+    }
+    println();
+}
+
 void report_all() {
     report_m350();
     for (uint8_t i = 0; i < kAxes; ++i) report_m730(i);
@@ -282,6 +318,7 @@ void report_all() {
         print_int(t.durations_us[i]);
         println();
     }
+    report_rig();
 }
 
 }  // namespace
@@ -298,16 +335,16 @@ bool run_settings(const GcodeCommand& c) {
         } else if (c.has('Z')) {
             print_error(FS("M731: Z has no endstop"));
         } else {
-            set_axes(c, 731, &AxisSettings::home_udeg, -2000000000LL, 2000000000LL);
+            set_axes(c, 731, &AxisSettings::home_udeg, kAngleMicroMin, kAngleMicroMax);
         }
         return true;
     case 201:
         if (!any_axis(c)) report_axes(201, &AxisSettings::max_accel_udeg_s2);
-        else set_axes(c, 201, &AxisSettings::max_accel_udeg_s2, 1, 2000000000LL);
+        else set_axes(c, 201, &AxisSettings::max_accel_udeg_s2, kRateMicroMin, kRateMicroMax);
         return true;
     case 203:
         if (!any_axis(c)) report_axes(203, &AxisSettings::max_speed_udeg_s);
-        else set_axes(c, 203, &AxisSettings::max_speed_udeg_s, 1, 2000000000LL);
+        else set_axes(c, 203, &AxisSettings::max_speed_udeg_s, kRateMicroMin, kRateMicroMax);
         return true;
     case 208: m208(c); return true;
     case 211:

@@ -42,6 +42,7 @@ import btfrig
 from btfrig.link.plan_gcode import approach_moves, degrees_for_steps, rig_setup_gcode, shutter_lines, check_rig_settings
 from btfrig.link.line_protocol import LinkError, Reply
 from btfrig.link.riglink import RigLink
+from btfrig.planning import joint_steps
 
 from .dataset import Dataset, SessionState, Shot, plan_shots
 from .events import EventBus, Subscriber, make_event
@@ -347,7 +348,7 @@ class RunEngine:
         """Where the switchless joint stands, from the operator or the journal."""
         joint = self.rig.joints[jid]
         if self.options.turntable_deg is not None:
-            steps = joint.degrees_to_steps(float(self.options.turntable_deg))
+            steps = joint_steps.angle_to_steps(joint, float(self.options.turntable_deg))
             self.options.turntable_deg = None
             self._emit("turntable_set", joint=jid, steps=steps, by="operator")
             return steps
@@ -416,6 +417,9 @@ class RunEngine:
         self._light(shot.light)
         self._move_to(shot)
         attempt = self._state.attempts.get(shot.key, 0) + 1
+        # Said before the shutter can fire: a run killed after this record and before
+        # `shutter` may have left one frame more in the camera than the journal shows.
+        self._emit("shoot", capture=shot.capture, shot=shot.key, attempt=attempt)
         reply = self._send_lines(self._shutter_lines)
         count = reply.value("echo:Shutter:")
         if count is None:
@@ -429,16 +433,15 @@ class RunEngine:
 
     def _move_to(self, shot: Shot) -> None:
         pose = self._state.pose
-        if pose == shot.steps:
-            return
-        previous = pose if pose is not None else shot.steps
-        lines = approach_moves(self.rig, previous, shot.steps, where=shot.key)
-        targets = [self._targets_of(line) for line in lines]
-        self._emit("move", capture=shot.capture, shot=shot.key, to=shot.steps, targets=targets,
-                   **{"from": pose})
-        for line in lines:
-            self._send(line)
-        self._send("M400")
+        if pose != shot.steps:  # already there (a dark after a dark): only the counts are checked
+            previous = pose if pose is not None else shot.steps
+            lines = approach_moves(self.rig, previous, shot.steps, where=shot.key)
+            targets = [self._targets_of(line) for line in lines]
+            self._emit("move", capture=shot.capture, shot=shot.key, to=shot.steps, targets=targets,
+                       **{"from": pose})
+            for line in lines:
+                self._send(line)
+            self._send("M400")
         counts = self._counts()
         if counts != shot.steps:
             wrong = [f"{j} {counts.get(j)} (plan {shot.steps[j]})" for j in shot.steps if counts.get(j) != shot.steps[j]]
@@ -532,18 +535,68 @@ class RunEngine:
 
     # ------------------------------------------------------------------ frames
     def _start_ingest(self) -> None:
-        # Files left in the dataset's own incoming folder by an earlier run (a crash
-        # before they were matched) belong to no known shot: kept aside, never matched.
         source = self.frames
         if Path(source.folder).resolve() == self.dataset.incoming.resolve():
+            # Left in the dataset's own folder by an earlier run (a crash before they
+            # were matched): they belong to no shot we can prove, so they are kept aside.
             for path in sorted(p for p in self.dataset.incoming.iterdir() if p.is_file() and not p.name.startswith(".")):
-                dest = self.dataset.reject(path, "leftover")
-                self._emit("frame_rejected", file=str(dest.relative_to(self.dataset.root)), reason="leftover",
-                           camera_file=path.name)
-        source.start()
+                self._set_aside(path, "leftover")
+        starts = [r["time"] for r in self._records if r.get("type") == "start"]
+        source.start(newer_than=starts[0] if len(starts) > 1 else None)
         self._ingest_stop.clear()
         self._ingest = threading.Thread(target=self._ingest_loop, name="btfrig-frames", daemon=True)
         self._ingest.start()
+        self._await_leftovers()
+
+    def _await_leftovers(self) -> None:
+        """A run that ended without seeing every frame of the shots it fired (killed,
+        crashed) leaves the camera still writing them. Each is set aside as it arrives,
+        with one more allowed for a shutter fired just before the journal could say so,
+        so no late frame is ever taken for a new shot's."""
+        earlier = self._records[:-1]  # the journal before this run's start
+        if not earlier:
+            return
+        previous_run = max(i for i, r in enumerate(earlier) if r.get("type") == "start")
+        in_flight = 0  # shots of the run before whose frames it never saw (older ones it dealt with)
+        maybe_fired = False  # a `shoot` without its `shutter`: the camera may hold one more
+        for r in earlier[previous_run:]:
+            kind = r.get("type")
+            if kind == "shoot":
+                maybe_fired = True
+            elif kind == "shutter":
+                in_flight += 1
+                maybe_fired = False
+            elif kind in ("frame_stored", "frame_missing", "frame_corrupt"):
+                in_flight = max(0, in_flight - 1)
+            elif kind == "fault":
+                maybe_fired = False  # the command failed: no shutter
+        if in_flight == 0 and not maybe_fired:
+            return  # every frame of the last run is accounted for
+        arrived = 0
+        deadline = time.monotonic() + self.options.frame_timeout_s
+        # The frame of a shot that may have fired could still come as late as any frame.
+        quiet_until = time.monotonic() + self.options.frame_timeout_s
+        while True:
+            now = time.monotonic()
+            if arrived >= in_flight and (not maybe_fired or now >= quiet_until):
+                break
+            if now >= deadline:
+                break  # the camera lost some: nothing more will come
+            try:
+                item = self._arrivals.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            if isinstance(item, FrameCheck):
+                self._reject(item, "leftover", None)
+                arrived += 1
+                deadline = time.monotonic() + self.options.frame_timeout_s
+                if arrived > in_flight:
+                    maybe_fired = False  # that was the one more
+
+    def _set_aside(self, path: Path, reason: str) -> None:
+        dest = self.dataset.reject(path, reason)
+        self._emit("frame_rejected", file=str(dest.relative_to(self.dataset.root)), reason=reason,
+                   camera_file=path.name)
 
     def _ingest_loop(self) -> None:
         while not self._ingest_stop.is_set():

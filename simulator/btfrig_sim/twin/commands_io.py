@@ -4,22 +4,16 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from .config import SHUTTER_MAX_ENTRIES
+from .commands_settings import in_range
+from .config import RANGES, SHUTTER_MAX_ENTRIES
 from .gcode import Command
-from .stepmath import MICRO, c_trunc_div
 
 if TYPE_CHECKING:
     from .machine import FirmwareTwin
 
 
 def _m241_check(fw: FirmwareTwin, c: Command, letter: str, lo: int, hi: int) -> bool:
-    if not c.has_value(letter):
-        return True
-    w = c.words[letter]
-    if w.micro % MICRO == 0 and lo <= c_trunc_div(w.micro, MICRO) <= hi:
-        return True
-    fw.println(f"Error:M241 {letter} out of range [{lo}, {hi}]: {w.text}")
-    return False
+    return not c.has_value(letter) or in_range(fw, 241, letter, c, lo, hi, True)
 
 
 def m240(fw: FirmwareTwin, c: Command) -> None:
@@ -46,9 +40,10 @@ def m241(fw: FirmwareTwin, c: Command) -> None:
         fw.println(f"echo:Shutter:{fw.shutter_count} C{s.carrier_hz} R{s.frames} G{s.gap_ms} T"
                    + ",".join(str(d) for d in s.durations_us[: s.count]))
         return
-    if not (_m241_check(fw, c, "C", 1000, 500000) and _m241_check(fw, c, "R", 1, 10)
-            and _m241_check(fw, c, "G", 0, 65535) and _m241_check(fw, c, "N", 1, SHUTTER_MAX_ENTRIES)
-            and _m241_check(fw, c, "I", 0, SHUTTER_MAX_ENTRIES - 1) and _m241_check(fw, c, "D", 1, 65535)):
+    if not (_m241_check(fw, c, "C", *RANGES["carrier_hz"]) and _m241_check(fw, c, "R", *RANGES["frames"])
+            and _m241_check(fw, c, "G", *RANGES["gap_ms"]) and _m241_check(fw, c, "N", 1, SHUTTER_MAX_ENTRIES)
+            and _m241_check(fw, c, "I", 0, SHUTTER_MAX_ENTRIES - 1)
+            and _m241_check(fw, c, "D", *RANGES["duration_us"])):
         return
     if c.has_value("I") != c.has_value("D"):
         fw.println("Error:M241: I and D go together")
