@@ -7,8 +7,13 @@
    and checks the rig settings, homes, takes darks, and for every capture moves, checks
    the step counts, shoots and stores the checked frame in the dataset (journal,
    manifest, raw/, darks/; docs/sessions.md).
-3. Every stored RAW is decoded with rawpy into a contact sheet; a summary JSON is
-   written next to the dataset.
+3. Every stored RAW is decoded with rawpy into a contact sheet.
+4. Processing (docs/processing.md): the simulator's technician shoots the calibration
+   frames (scripts/sim_calibration.py), `btfrig calibrate geometry|flat|colour` makes a
+   calibration of them, `btfrig process` turns the dataset into textures.zarr, `btfrig
+   export` writes the UBO2003 zip and the .btf.npz into exports/, and
+   scripts/processing_accuracy.py compares the textures with the synthetic ground truth.
+   A summary JSON is written next to the dataset.
 
 Every stage uses the public commands and modules; nothing here is special to the demo
 except this sequencing of them.
@@ -59,6 +64,32 @@ def contact_sheet(raws: list[Path], out: Path, *, columns: int = 11, thumb: int 
     write_atomic(out, png.tobytes())  # every file the software writes is atomic (docs/architecture.md)
 
 
+def process(dataset: Path, out: Path) -> dict:
+    """Calibrate on the simulator, process the dataset, export it, report its accuracy."""
+    frames, calibration, exports = out / "calibration-frames", out / "calibration", out / "exports"
+    for folder in (calibration, exports):
+        if folder.exists():
+            shutil.rmtree(folder)
+    subprocess.run([sys.executable, str(REPO / "scripts" / "sim_calibration.py"), str(frames)], check=True,
+                   stdout=subprocess.DEVNULL)
+    for part in ("geometry", "flat", "colour"):
+        subprocess.run(btfrig("calibrate", part, "--frames", str(frames), "--out", str(calibration)), check=True)
+    subprocess.run(btfrig("process", str(dataset), "--calibration", str(calibration)), check=True)
+    exports.mkdir(parents=True)
+    ubo = exports / "btf-ubo2003.zip"
+    npz = exports / "btf.btf.npz"
+    subprocess.run(btfrig("export", str(dataset), "--format", "ubo2003", "-o", str(ubo), "--quiet"), check=True)
+    subprocess.run(btfrig("export", str(dataset), "--format", "npz", "-o", str(npz), "--quiet"), check=True)
+    report = out / "processing-accuracy.json"
+    subprocess.run([sys.executable, str(REPO / "scripts" / "processing_accuracy.py"), str(dataset), "--json", str(report)],
+                   check=True, stdout=subprocess.DEVNULL)
+    accuracy = json.loads(report.read_text())
+    return {"calibration": str(calibration), "textures": str(dataset / "textures.zarr"), "ubo2003": str(ubo),
+            "npz": str(npz), "accuracy": str(report), "captures_processed": accuracy["captures"],
+            "markers_rms_texels_max": accuracy["markers_rms_texels_max"], "delta_e2000_mean": accuracy["delta_e2000_mean"],
+            "by_theta_o": accuracy["by_theta_o"]}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scheme", default="filipA:filipA")
@@ -93,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     raws = [dataset / c["frame"] for c in captures]
     contact_sheet(raws, out / "contact-sheet.png")
     journal = [json.loads(line) for line in (dataset / "journal.jsonl").read_text().splitlines()]
+    processing = process(dataset, out)
     result = {
         "scheme": args.scheme,
         "rig": "python twin" if args.twin else "firmware in simavr",
@@ -107,6 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         "plan": str(plan_file),
         "dataset": str(dataset),
         "contact_sheet": str(out / "contact-sheet.png"),
+        "processing": processing,
     }
     write_atomic(out / "summary.json", (json.dumps(result, indent=2) + "\n").encode())
     print(json.dumps(result, indent=2))

@@ -119,3 +119,42 @@ def test_tileable_texture_has_no_seam():
     plain = cv2.resize(tex[237:787, 237:787], (256, 256), interpolation=cv2.INTER_AREA)
     assert seam_x < 2 * inner and seam_y < 2 * inner
     assert np.mean(np.abs(plain[:, 0] - plain[:, -1])) > 5 * inner  # without blending there is one
+
+
+def test_calibrate_names_what_is_missing(tmp_path, capsys):
+    from btfrig.cli import main
+    from btfrig.errors import BtfrigError
+
+    (tmp_path / "frames" / "charuco").mkdir(parents=True)
+    with pytest.raises(BtfrigError, match=r"charuco: no frames"):
+        main(["calibrate", "geometry", "--frames", str(tmp_path / "frames"), "--out", str(tmp_path / "cal")])
+    with pytest.raises(BtfrigError, match=r"flat.json: missing.*calibrate flat"):
+        main(["calibrate", "colour", "--frames", str(tmp_path / "frames"), "--out", str(tmp_path / "cal")])
+    assert not (tmp_path / "cal").exists() or not any((tmp_path / "cal").iterdir())
+
+
+def test_calibrate_dark_writes_the_part_and_its_figures(tmp_path, capsys):
+    import json
+
+    from btfrig.cli import main
+    from btfrig.processing.calibration import read_master_dark
+
+    cam = camera(tmp_path / "frames" / "dark", downscale=8, seed=2)
+    for k in range(2):
+        cam.capture_dark(float(k))
+    assert main(["calibrate", "dark", "--frames", str(tmp_path / "frames"), "--out", str(tmp_path / "cal"), "--json"]) == 0
+    figures = json.loads(capsys.readouterr().out)
+    assert figures["frames"] == 2 and figures["hot_pixels"] > 0
+    dark = read_master_dark(tmp_path / "cal" / "dark.npz")
+    assert dark.hot.sum() == figures["hot_pixels"]
+    assert "dark" in (tmp_path / "cal" / "calibration.yaml").read_text()
+
+
+def test_process_and_export_refuse_a_folder_that_is_not_a_dataset(tmp_path):
+    from btfrig.cli import main
+    from btfrig.errors import BtfrigError
+
+    with pytest.raises(BtfrigError, match="never processed before; give --calibration"):
+        main(["process", str(tmp_path)])
+    with pytest.raises(BtfrigError, match="no textures.zarr; run `btfrig process"):
+        main(["export", str(tmp_path), "--format", "npz", "-o", str(tmp_path / "x.npz"), "--quiet"])

@@ -18,15 +18,14 @@ from __future__ import annotations
 
 import io
 import json
-import os
-import tempfile
 import zipfile
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable
 
 import cv2
 import numpy as np
+
+from btfrig.atomic_file import open_atomic
 
 from .errors import ProcessingError
 from .store import STORE_NAME
@@ -46,29 +45,6 @@ def ubo_name(index: int, angles_deg) -> str:
     """``tvTTT_pvPPP/NNNNN tlTTT plPPP tvTTT pvPPP.jpg`` for integer-rounded (θi, φi, θo, φo)."""
     tl, pl, tv, pv = (int(round(float(a))) % (360 if k % 2 else 1000) for k, a in enumerate(angles_deg))
     return f"tv{tv:03d}_pv{pv:03d}/{index:05d} tl{tl:03d} pl{pl:03d} tv{tv:03d} pv{pv:03d}.jpg"
-
-
-@contextmanager
-def _atomic_path(path: Path):
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    dfd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dfd)
-    finally:
-        os.close(dfd)
 
 
 def _open(dataset: Path):
@@ -99,8 +75,8 @@ def export_ubo2003(dataset: str | Path, out: str | Path, *, progress: Callable[[
     keys = {n[-27:] for n in names}
     if len(keys) != len(names):
         raise ProcessingError(f"{dataset}: two captures round to the same UBO2003 angles; the layout cannot hold both")
-    with _atomic_path(Path(out)) as tmp:
-        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED) as z:
+    with open_atomic(out, parents=True) as f:
+        with zipfile.ZipFile(f, "w", compression=zipfile.ZIP_STORED) as z:
             for k, (c, name) in enumerate(zip(done, names)):
                 rgb = srgb8(np.asarray(root["tiles"][int(c)], np.float32))
                 ok, jpg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
@@ -119,8 +95,8 @@ def export_npz(dataset: str | Path, out: str | Path, *, progress: Callable[[int,
     angles = np.asarray(root["angles_deg"][:], float)[done]
     buf = io.BytesIO()
     np.savez_compressed(buf, images=images, angles=angles, captures=done.astype(np.int64))
-    with _atomic_path(Path(out)) as tmp:
-        tmp.write_bytes(buf.getvalue())
+    with open_atomic(out, parents=True) as f:
+        f.write(buf.getvalue())
     if progress:
         progress(len(done), len(done))
     return len(done)
@@ -139,8 +115,8 @@ def export_tiff(dataset: str | Path, out_dir: str | Path, *, progress: Callable[
         u16 = np.clip(tex * np.float32(np.pi / TIFF_FULL_SCALE) * 65535 + 0.5, 0, 65535).astype(np.uint16)
         desc = json.dumps({"capture": int(c), "angles_deg": angles[c].tolist(),
                            "scale": f"value / 65535 * {TIFF_FULL_SCALE} = pi * BTF (linear sRGB)"})
-        with _atomic_path(out_dir / f"capture-{int(c):05d}.tif") as tmp:
-            tifffile.imwrite(tmp, u16, photometric="rgb", description=desc)
+        with open_atomic(out_dir / f"capture-{int(c):05d}.tif") as f:
+            tifffile.imwrite(f, u16, photometric="rgb", description=desc)
         if progress:
             progress(k + 1, len(done))
     return len(done)
