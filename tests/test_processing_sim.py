@@ -28,7 +28,7 @@ from .processing_sim import camera, make_calibration, make_dataset, make_plan
 # A spread of the plan: frontal, θo = 60° at two azimuths, θo = 75° (the pose fallback).
 CAPTURES = [0, 40, 63, 120]
 MAX_MARKER_RMS_TEXELS = 0.25
-MAX_POSE_RMS_TEXELS = 0.75
+MAX_POSE_RMS_TEXELS = 1.0  # limited by the calibrated camera pose (docs/processing.md)
 
 
 def min_psnr_db(theta_o: float) -> float:
@@ -204,3 +204,26 @@ def test_a_frame_that_is_not_a_raw_is_recorded_and_the_rest_processed(work, tmp_
     assert "not a camera RAW" in manifest["failed"][str(CAPTURES[0])]
     assert sorted(int(c) for c in manifest["captures"]) == CAPTURES[1:]
     assert bad.read_bytes() == b"not a raw" * 1000  # the original is left as it was
+
+
+def test_processing_follows_a_session_that_is_still_capturing(work, tmp_path):
+    import threading
+
+    from btfrig.session.events import make_event
+
+    from .processing_sim import shoot
+
+    ds = make_dataset(tmp_path / "live", work["plan"], captures=[0], downscale=4, stop=False)
+    rig, plan = ds.load()
+    result = {}
+    worker = threading.Thread(target=lambda: result.update(s=process_dataset(ds.root, work["cal"], workers=1,
+                                                                              follow=True, poll_s=0.2)))
+    worker.start()
+    cam = camera(ds.incoming, downscale=4, seed=12)
+    with ds.open_journal() as journal:
+        shoot(ds, journal, cam, plan.captures[1], 30.0)  # stored while processing runs
+        assert worker.is_alive()  # the session has not stopped: processing waits for more
+        journal.append(make_event("stop", exit_status="complete"))
+    worker.join(timeout=600)
+    assert not worker.is_alive()
+    assert sorted(result["s"].processed) == [0, 1]

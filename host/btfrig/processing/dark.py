@@ -16,6 +16,7 @@ raises the image's entropy. So K is the factor that minimises the entropy of
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,11 @@ class MasterDark:
     hot: np.ndarray
     exposure_s: float
     frames: int
+
+    @functools.cached_property
+    def pattern(self) -> tuple[np.ndarray, float]:
+        """`dark_pattern` of the master, computed once (three medians of the full frame)."""
+        return dark_pattern(self.data)
 
 
 def master_dark(frames, *, exposure_s: float, hot_sigma: float = 8.0) -> MasterDark:
@@ -222,7 +228,7 @@ def subtract_dark(target: np.ndarray, dark: MasterDark, *, k: float | None = Non
     >>> round(k, 1), bool(abs(cleaned[hot].mean() - 800) < 10)
     (3.0, True)
     """
-    pattern, level = dark_pattern(dark.data)
+    pattern, level = dark.pattern
     if k is None:
         k = entropy_dark_scale(target, pattern)
     return target - np.float32(k) * (pattern + np.float32(level)), float(k)

@@ -115,8 +115,10 @@ def export_tiff(dataset: str | Path, out_dir: str | Path, *, progress: Callable[
         u16 = np.clip(tex * np.float32(np.pi / TIFF_FULL_SCALE) * 65535 + 0.5, 0, 65535).astype(np.uint16)
         desc = json.dumps({"capture": int(c), "angles_deg": angles[c].tolist(),
                            "scale": f"value / 65535 * {TIFF_FULL_SCALE} = pi * BTF (linear sRGB)"})
+        buf = io.BytesIO()  # tifffile wants a named file or a buffer; the fd from mkstemp has no name
+        tifffile.imwrite(buf, u16, photometric="rgb", description=desc)
         with open_atomic(out_dir / f"capture-{int(c):05d}.tif") as f:
-            tifffile.imwrite(f, u16, photometric="rgb", description=desc)
+            f.write(buf.getvalue())
         if progress:
             progress(k + 1, len(done))
     return len(done)

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from .calibration import Calibration
-from .dark import MasterDark, dark_pattern, entropy_dark_scale, repair_hot_pixels
+from .dark import MasterDark, entropy_dark_scale, repair_hot_pixels
 from .errors import ProcessingError
 from .raw import Mosaic, demosaic, read_mosaic
 from .registration import (
@@ -141,7 +141,7 @@ def process_frame(
     if dark is not None:
         if dark.data.shape != m.data.shape:
             raise ProcessingError(f"{path}: the master dark is {dark.data.shape}, the frame {m.data.shape}")
-        pattern, level = dark_pattern(dark.data)
+        pattern, level = dark.pattern
         k = entropy_dark_scale(m.data, pattern)
     info["dark_k"] = round(k, 4)
 

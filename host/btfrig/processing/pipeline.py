@@ -208,6 +208,8 @@ def process_dataset(
         dark, dark_files = _session_dark(ds, state)
         if dark is None:
             dark = cal.dark
+        if dark is not None:
+            dark.pattern  # computed here once, and sent to the workers with the master
         context = Context(cal, HolderMarkers.from_rig(rig), dark, size, tile_size, tuple(rig.sample.size_mm))
         joints = list(plan.captures[0].steps) if plan.captures else list(rig.joints)
         store_path = root / STORE_NAME
@@ -241,7 +243,10 @@ def process_dataset(
                         queued.add(c.index)
                         continue
                     path = ds.root / rec["file"]
-                    exposure = read_exposure_s(path) if path.exists() else None
+                    try:
+                        exposure = read_exposure_s(path)
+                    except ProcessingError:
+                        exposure = None  # the worker reads the frame and reports what is wrong with it
                     jobs.append(Job(c.index, str(path), rec.get("sha256", ""), exposure or rig.camera.exposure_s,
                                     sample_rotation(rig, c.joint_deg)))
                     queued.add(c.index)
@@ -317,6 +322,23 @@ def dataset_files(root: Path) -> Iterator[Path]:
             yield p
 
 
+def _file_hashes(root: Path, done: dict[int, dict]) -> dict[str, str]:
+    """SHA-256 of every file: frames as the session journalled them when it stored them
+    (re-reading 6561 RAW files per run would dominate), chunks as processing wrote them,
+    everything else read now."""
+    from btfrig.session.journal import read_journal
+    from .store import chunk_path
+
+    known: dict[str, str] = {}
+    for r in read_journal(root / "journal.jsonl").records:
+        if r.get("type") == "frame_stored" and r.get("file") and r.get("sha256"):
+            known[r["file"]] = r["sha256"]
+    for c, r in done.items():
+        for array, sha in (r.get("chunks_sha256") or {}).items():
+            known[str(chunk_path(STORE_NAME, array, c))] = sha
+    return {rel: known.get(rel) or _file_sha256(p) for p in dataset_files(root) if (rel := str(p.relative_to(root)))}
+
+
 def write_processing_manifest(root: Path, cal: Calibration, calibration_dir: Path, done: dict[int, dict], summary: RunSummary) -> dict:
     """processing.yaml: the calibration used, every capture's result, and a SHA-256 of every file."""
     captures = {str(c): {"registration": r["info"].get("registration"), "dark_k": r["info"].get("dark_k"),
@@ -332,7 +354,7 @@ def write_processing_manifest(root: Path, cal: Calibration, calibration_dir: Pat
         "processed": len([c for c in done.values() if c.get("calibration_sha256") == cal.sha256]),
         "failed": {str(k): v for k, v in sorted(summary.failed.items())},
         "captures": captures,
-        "files": {str(p.relative_to(root)): _file_sha256(p) for p in dataset_files(root)},
+        "files": _file_hashes(root, done),
     }
     write_atomic(root / PROCESSING_MANIFEST, dump_json_yaml(manifest).encode())
     return manifest

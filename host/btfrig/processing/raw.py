@@ -110,11 +110,13 @@ def read_mosaic(path: str | Path) -> Mosaic:
         pattern_idx = np.asarray(raw.raw_pattern)
         if pattern_idx.shape != (2, 2):
             raise NotARawError(f"{path}: not a 2×2 Bayer sensor (raw_pattern {pattern_idx.tolist()})")
-        colors = np.asarray(raw.raw_colors_visible)
         black = np.asarray(raw.black_level_per_channel, np.float32)
         white = float(raw.white_level)
         data = visible.astype(np.float32)
-        data -= black[colors]
+        if np.all(black == black[0]):
+            data -= black[0]  # one level for all channels (the usual case): no per-photosite lookup
+        else:
+            data -= black[np.asarray(raw.raw_colors_visible)]
         pattern = np.vectorize(_CHANNEL_OF_INDEX.get)(pattern_idx).astype(int)
         return Mosaic(data, pattern, white - float(black.max()), str(path))
 
