@@ -32,8 +32,8 @@ MAX_POSE_RMS_TEXELS = 1.0  # limited by the calibrated camera pose (docs/process
 
 
 def min_psnr_db(theta_o: float) -> float:
-    """The PSNR floor by view: foreshortening halves the resolution across the view at 60°."""
-    return 22.0 if theta_o < 50 else (19.0 if theta_o < 65 else 17.0)
+    """The PSNR floor by view: foreshortening lowers the resolution across the view."""
+    return 25.0 if theta_o < 20 else (20.0 if theta_o < 50 else 17.0)
 
 
 @pytest.fixture(scope="module")

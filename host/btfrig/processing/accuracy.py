@@ -26,13 +26,19 @@ def registration_error_texels(true_pixels: np.ndarray, sample_points_mm: np.ndar
     return np.hypot(*(got - want).T)
 
 
-def texture_psnr(texture: np.ndarray, truth: np.ndarray, *, compare_size: int = 256) -> float:
+def texture_psnr(texture: np.ndarray, truth: np.ndarray, *, compare_size: int = 256, border: float = 0.05) -> float:
     """PSNR (dB) of a texture against the truth, both box-averaged to `compare_size`².
 
     The averaging compares at a resolution the camera resolves (a 1024² normtexture of
     a 100 mm sample has 0.1 mm texels; a pixel of the camera covers 0.06 to 0.23 mm);
-    the peak is the truth's maximum.
+    the peak is the truth's maximum. A `border` (fraction of the side) is left out:
+    at grazing views one pixel spans many texels across the view, so the lens blur
+    mixes the white holder into the sample's outermost texels.
     """
+    n = texture.shape[0]
+    b = int(round(border * n))
+    if b:
+        texture, truth = texture[b:n - b, b:n - b], truth[b:n - b, b:n - b]
     a = cv2.resize(np.asarray(texture, np.float32), (compare_size, compare_size), interpolation=cv2.INTER_AREA)
     b = cv2.resize(np.asarray(truth, np.float32), (compare_size, compare_size), interpolation=cv2.INTER_AREA)
     mse = float(np.mean((a - b) ** 2))

@@ -33,7 +33,7 @@ from .registration import (
 )
 
 # Beyond this obliquity marker centres are too foreshortened to beat the pose.
-MAX_MARKER_OBLIQUITY_DEG = 62.0
+MAX_MARKER_OBLIQUITY_DEG = 50.0
 _DETECT_MAX_WIDTH = 2000  # wider frames are binned 2×2 for the marker search
 
 
