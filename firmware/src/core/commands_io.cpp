@@ -41,7 +41,7 @@ void m241(const GcodeCommand& c) {
         !check('N', c, 1, kShutterMaxEntries) || !check('I', c, 0, kShutterMaxEntries - 1) ||
         !check('D', c, kDurationUsMin, kDurationUsMax))
         return;
-    if (c.has_value('I') != c.has_value('D')) return print_error(FS("M241: I and D go together"));
+    if (c.has_value('I') != c.has_value('D')) return print_refusal(FS("M241: I and D go together\n"));
     ShutterSettings& t = g.settings.shutter;
     if (c.has_value('C')) t.carrier_hz = static_cast<uint32_t>(c.integer('C'));
     if (c.has_value('R')) t.frames = static_cast<uint8_t>(c.integer('R'));

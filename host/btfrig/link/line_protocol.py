@@ -1,36 +1,71 @@
 """Marlin's numbered line protocol, as plain functions on text: no port, no clock.
 
 A host line is `N<n> <command>*<xor>`, where the checksum is the XOR of every byte before
-the `*`. The firmware answers each line with zero or more lines and an `ok`; a line that
-arrived garbled is answered with `Error:` naming the fault and `Resend: <n>`.
-`btfrig.link.riglink.RigLink` drives a port with these pieces.
+the `*`. The firmware answers each line it reads with zero or more lines and one `ok`;
+a line that arrived garbled is answered with `Error:` naming the fault and
+`Resend: <n>`; a refusal is an `Error:` line or an `echo:` refusal (Marlin's convention
+for errors a host may recover from). `btfrig.link.riglink.RigLink` drives a port with
+these pieces; docs/firmware-protocol.md ("The host's side of the link") says how.
 """
 
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from typing import Callable
 
 from btfrig.errors import BtfrigError
 
 BAUD = 115200
-_RESEND = re.compile(r"^(?:resend|rs)[: ]\s*(\d+)", re.IGNORECASE)
-# The firmware's line-error messages; each is followed by a Resend request.
+# The firmware's joint order on the G-code letters (docs/firmware-protocol.md, "Units").
+JOINT_OF_AXIS = {"X": "S1", "Y": "S2", "Z": "S3", "A": "S4"}
+
+RESEND = re.compile(r"^(?:resend|rs)[: ]\s*(\d+)", re.IGNORECASE)
 LINE_ERRORS = ("Line Number is not Last Line Number+1", "checksum mismatch",
-               "No Checksum with line number", "No Line Number with checksum")
-_COUNT = re.compile(r"Count\s+(.*)$")
+                "No Checksum with line number", "No Line Number with checksum")
+UNKNOWN = re.compile(r'^echo:Unknown command:\s*"(.*)"\s*$')
+# Refusals (the command did not run, the rig is not stopped) come on `echo:` lines, as
+# Marlin reports them, so OctoPrint stays connected; `Error:` is kept for halts. To the
+# host both mean "not done" (docs/firmware-protocol.md, "Refusals and halts").
+REFUSAL_PREFIXES = ("Error:", "echo:Refused: ", "echo:Unknown command: ")
+DUPLICATE = re.compile(r"^ok duplicate N(\d+)")
+
+
+def is_line_error(line: str) -> bool:
+    """A framing error: the line was not taken (no line number consumed, nothing run).
+    `Line too long` counts: the host's lines are short, so one that arrives too long is
+    two copies run together by a damaged line end."""
+    return line.startswith("Error:") and (any(e in line for e in LINE_ERRORS) or "Line too long" in line)
+
+
+def is_refusal(line: str) -> bool:
+    """Whether a reply line says the firmware did not do what it was asked: a refusal
+    (`echo:Refused: ...`, `echo:Unknown command: ...`) or a halt (`Error:` other than a
+    line error)."""
+    return line.startswith(REFUSAL_PREFIXES) and not is_line_error(line)
+
+
+def duplicate_of(ok_line: str) -> int | None:
+    """The line number of an `ok duplicate N<n>` (a copy of a line already run), else None."""
+    m = DUPLICATE.match(ok_line)
+    return int(m.group(1)) if m else None
 
 
 class LinkError(BtfrigError):
-    """The link to the firmware failed (port lost, board reset, resends exhausted)."""
+    """The link to the firmware failed (port lost, resends exhausted, out of step)."""
 
 
 class LinkTimeout(LinkError):
     """The firmware said nothing for too long."""
 
 
+class BoardReset(LinkError):
+    """The board reset (its banner arrived) while a command was in flight. The link has
+    renumbered itself; the board has lost its position, homing and unsaved settings."""
+
+
 class FirmwareError(BtfrigError):
-    """The firmware answered a command with an `Error:` line."""
+    """The firmware refused a command (an `Error:` line or an `echo:` refusal)."""
 
     def __init__(self, message: str, reply: "Reply") -> None:
         super().__init__(message)
@@ -47,10 +82,22 @@ class Reply:
     ok: str = "ok"
     busy: int = 0
     resends: int = 0
+    silence_resends: int = 0  # of which sent after a silence
+    # The firmware had already taken this line (a copy sent after a silence): its reply
+    # was lost on the way back, so `lines` is empty and the caller must ask again.
+    duplicate: bool = False
 
     @property
     def errors(self) -> list[str]:
-        return [ln for ln in self.lines if ln.startswith("Error:")]
+        """Halts (`Error:`) and refusals (`echo:Refused: `, `echo:Unknown command: `): the
+        firmware reports a refused command on an echo: line, as Marlin does, so that
+        OctoPrint stays connected (docs/firmware-protocol.md)."""
+        return [ln for ln in self.lines if ln.startswith(REFUSAL_PREFIXES)]
+
+    @property
+    def refusals(self) -> list[str]:
+        """The same, minus line errors (a resend answered those)."""
+        return [ln for ln in self.lines if is_refusal(ln)]
 
     def value(self, prefix: str) -> str | None:
         """The first reply line starting with prefix, minus the prefix."""
@@ -72,24 +119,45 @@ def numbered(n: int, command: str) -> str:
     return f"{body}*{checksum(body)}"
 
 
-def resend_request(line: str) -> int | None:
-    """The line number a `Resend: n` (or `rs n`) line asks for, else None."""
-    m = _RESEND.match(line)
-    return int(m.group(1)) if m else None
-
-
-def is_line_error(line: str) -> bool:
-    """True for the `Error:` lines that report a garbled line (a Resend follows them)."""
-    return line.startswith("Error:") and any(e in line for e in LINE_ERRORS)
+_COUNT = re.compile(r"Count\s+(.*)$")
 
 
 def parse_counts(m114_line: str) -> dict[str, int]:
-    """`X:.. Y:.. Count X:10 Y:-3 ...` -> {"X": 10, "Y": -3, ...}."""
+    """`X:.. Y:.. Count X:10 Y:-3 ...` -> {"X": 10, "Y": -3, ...} (G-code letters)."""
     m = _COUNT.search(m114_line)
     if not m:
         raise LinkError(f"M114 reply has no Count part: {m114_line!r}")
     out = {}
     for word in m.group(1).split():
         axis, _, value = word.partition(":")
-        out[axis] = int(value)
+        try:
+            out[axis] = int(value)
+        except ValueError:
+            raise LinkError(f"M114 reply has a bad count {word!r}: {m114_line!r}") from None
     return out
+
+
+Listener = Callable[[str, str], None]  # (kind, line): "busy", "endstop", "reset", "unprompted"
+
+
+def line_kind(line: str) -> str | None:
+    """What an unprompted line announces, or None for ordinary reply lines."""
+    if line.startswith("echo:busy"):
+        return "busy"
+    if line.startswith("start"):
+        return "reset"
+    if "Endstop hit" in line:
+        return "endstop"
+    return None
+
+
+def resend_request(line: str) -> int | None:
+    """The line number a `Resend: n` (or `rs n`) line asks for, else None."""
+    m = RESEND.match(line)
+    return int(m.group(1)) if m else None
+
+
+def unknown_command(line: str) -> str | None:
+    """The text of an `echo:Unknown command: "<text>"` answer, else None."""
+    m = UNKNOWN.match(line)
+    return m.group(1).strip() if m else None

@@ -24,7 +24,7 @@ def in_range(fw: FirmwareTwin, code: int, letter: str, c: Command, lo: int, hi: 
     if whole and lo <= v <= hi:
         return True
     bounds = f"{lo}, {hi}" if integer else f"{format_micro(lo)}, {format_micro(hi)}"
-    fw.println(f"Error:M{code} {letter} out of range [{bounds}]: {w.text}")
+    fw.println(f"echo:Refused: M{code} {letter} out of range [{bounds}]: {w.text}")
     return False
 
 
@@ -120,13 +120,13 @@ def m730(fw: FirmwareTwin, c: Command) -> None:
         if not c.has(letter):
             continue
         if axis >= 0:
-            fw.println("Error:M730 takes one axis letter")
+            fw.println("echo:Refused: M730 takes one axis letter")
             return
         axis = i
     setting = c.has_value("S") or c.has_value("T") or c.has_value("P")
     if axis < 0:
         if setting:
-            fw.println("Error:M730 needs an axis letter: M730 A S200 T120 P9")
+            fw.println("echo:Refused: M730 needs an axis letter: M730 A S200 T120 P9")
             return
         for i in range(4):
             _report_m730(fw, i)
@@ -152,7 +152,7 @@ def m731(fw: FirmwareTwin, c: Command) -> None:
     if not _any_axis(c):
         _report_axes(fw, 731, "home_udeg", skip_z=True)
     elif c.has("Z"):
-        fw.println("Error:M731: Z has no endstop")
+        fw.println("echo:Refused: M731: Z has no endstop")
     else:
         _set_axes(fw, c, 731, "home_udeg", *RANGES["angle_micro"])
 
@@ -181,7 +181,7 @@ def m208(fw: FirmwareTwin, c: Command) -> None:
         if a.soft_min_udeg < a.soft_max_udeg:
             continue
         fw.settings = before
-        fw.println(f"Error:M208: {AXIS_ORDER[i]} minimum must be below maximum")
+        fw.println(f"echo:Refused: M208: {AXIS_ORDER[i]} minimum must be below maximum")
         return
 
 
@@ -208,7 +208,7 @@ def m500(fw: FirmwareTwin, c: Command) -> None:
 
 def m501(fw: FirmwareTwin, c: Command) -> None:
     if fw.eeprom is None:
-        fw.println("Error:EEPROM settings invalid (magic, version or CRC); kept the current settings")
+        fw.println("echo:Refused: EEPROM settings invalid (magic, version or CRC); kept the current settings")
         return
     _apply(fw, fw.eeprom)
     fw.println("echo:Settings loaded")
