@@ -79,3 +79,13 @@ def test_generating_the_header_writes_it_whole_and_leaves_no_temporary(repo: Pat
     assert header.read_text() == (repo / "firmware" / "src" / "core" / "rig_defaults.h").read_text()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rig_defaults.h"]
 
+
+
+def test_a_switch_on_a_socket_without_switch_inputs_is_refused(repo: Path, rig_path: Path, tmp_path: Path) -> None:
+    rig = yaml.safe_load(rig_path.read_text())
+    rig["joints"]["S3"]["endstop"] = dict(rig["joints"]["S1"]["endstop"])
+    changed = tmp_path / "bad.yaml"
+    changed.write_text(yaml.safe_dump(rig))
+    result = _run(repo, "--rig", str(changed), "--header", str(tmp_path / "h.h"))
+    assert result.returncode == 1
+    assert "joints.S3.endstop: socket Z has no switch inputs" in result.stderr

@@ -81,6 +81,9 @@ def render(rig_path: Path) -> str:
             rows["kHomeDir"].append("0")
             rows["kHomeUdeg"].append("0")
             rows["kEndstopActiveLow"].append("true")
+        elif socket not in facts.SWITCH_PINS:
+            raise RigError(f"{where}.endstop: socket {socket} has no switch inputs on this board "
+                           f"(switches: {', '.join(facts.SWITCH_PINS)} sockets; firmware/facts.yaml)")
         else:
             home = stop["home"]
             if home not in ("min", "max"):
