@@ -251,11 +251,14 @@ def render_python(facts: dict) -> str:
         f"EEPROM_MAGIC = {st['eeprom_magic']!r}",
         f"EEPROM_VERSION = {st['eeprom_version']!r}",
         "# (lowest, highest) each settings command accepts; *_micro in micro-units.",
-        f"SETTINGS_RANGES = {ranges!r}",
+        "SETTINGS_RANGES = {",
+        *(f"    {k!r}: {v!r}," for k, v in ranges.items()),
+        "}",
         "",
         "# RAMPS socket -> (STEP, DIR, EN) pins, each 'D<arduino> P<port><bit>'.",
-        "SOCKET_PINS = {" + ", ".join(
-            f"{s!r}: ({p['step']!r}, {p['dir']!r}, {p['en']!r})" for s, p in pins["sockets"].items()) + "}",
+        "SOCKET_PINS = {",
+        *(f"    {s!r}: ({p['step']!r}, {p['dir']!r}, {p['en']!r})," for s, p in pins["sockets"].items()),
+        "}",
         "# Socket -> (MIN, MAX) end-stop pins; the connector is RAMPS's label for them.",
         "SWITCH_PINS = {" + ", ".join(
             f"{s!r}: ({p['min']!r}, {p['max']!r})" for s, p in pins["switches"].items()) + "}",

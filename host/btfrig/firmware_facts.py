@@ -27,10 +27,27 @@ SHUTTER_MAX_ENTRIES = 16
 EEPROM_MAGIC = 'BT'
 EEPROM_VERSION = 1
 # (lowest, highest) each settings command accepts; *_micro in micro-units.
-SETTINGS_RANGES = {'full_steps_per_rev': (1, 10000), 'microsteps': (1, 256), 'gear_teeth': (1, 1000), 'steps_per_degree_micro': (1, 4000000000), 'rate_micro': (1, 2000000000), 'angle_micro': (-2000000000, 2000000000), 'carrier_hz': (1000, 500000), 'frames': (1, 10), 'gap_ms': (0, 65535), 'duration_us': (1, 65535)}
+SETTINGS_RANGES = {
+    'full_steps_per_rev': (1, 10000),
+    'microsteps': (1, 256),
+    'gear_teeth': (1, 1000),
+    'steps_per_degree_micro': (1, 4000000000),
+    'rate_micro': (1, 2000000000),
+    'angle_micro': (-2000000000, 2000000000),
+    'carrier_hz': (1000, 500000),
+    'frames': (1, 10),
+    'gap_ms': (0, 65535),
+    'duration_us': (1, 65535),
+}
 
 # RAMPS socket -> (STEP, DIR, EN) pins, each 'D<arduino> P<port><bit>'.
-SOCKET_PINS = {'X': ('D54 PF0', 'D55 PF1', 'D38 PD7'), 'Y': ('D60 PF6', 'D61 PF7', 'D56 PF2'), 'Z': ('D46 PL3', 'D48 PL1', 'D62 PK0'), 'E0': ('D26 PA4', 'D28 PA6', 'D24 PA2'), 'E1': ('D36 PC1', 'D34 PC3', 'D30 PC7')}
+SOCKET_PINS = {
+    'X': ('D54 PF0', 'D55 PF1', 'D38 PD7'),
+    'Y': ('D60 PF6', 'D61 PF7', 'D56 PF2'),
+    'Z': ('D46 PL3', 'D48 PL1', 'D62 PK0'),
+    'E0': ('D26 PA4', 'D28 PA6', 'D24 PA2'),
+    'E1': ('D36 PC1', 'D34 PC3', 'D30 PC7'),
+}
 # Socket -> (MIN, MAX) end-stop pins; the connector is RAMPS's label for them.
 SWITCH_PINS = {'X': ('D3 PE5', 'D2 PE4'), 'Y': ('D14 PJ1', 'D15 PJ0'), 'E0': ('D18 PD3', 'D19 PD2')}
 SWITCH_CONNECTORS = {'X': 'X', 'Y': 'Y', 'E0': 'Z'}
