@@ -53,7 +53,7 @@ class ScriptedBoard:
                 line, buf = buf.split(b"\n", 1)
                 if not line.strip():
                     continue
-                self.received.append(line.decode())
+                self.received.append(line.decode().strip("\r"))
                 if b"M110" in line:
                     os.write(self.master, b"ok\n")
                 elif self.replies:
@@ -76,7 +76,7 @@ def test_connect_numbers_from_m110_and_collects_the_banner() -> None:
     board = ScriptedBoard(["X:0 Count X:5 Y:-2\nok\n"])
     with RigLink(board.path) as link:
         assert link.boot_lines == ["start", "echo:Power-up"]
-        assert link.counts() == {"X": 5, "Y": -2}
+        assert link.counts() == {"S1": 5, "S2": -2}
     assert board.received == ["N0 M110 N0*125", "N1 M114*38"]
     board.close()
 
@@ -91,10 +91,11 @@ def test_busy_keepalives_keep_a_long_command_alive() -> None:
 
 def test_silence_raises_a_timeout_naming_command_line_and_port() -> None:
     board = ScriptedBoard([None])
-    with RigLink(board.path, timeout_s=1.0, nudge_s=0.3) as link:
+    with RigLink(board.path, timeout_s=1.0, resend_after_s=0.3) as link:
         with pytest.raises(LinkTimeout, match=rf"'M400' \(line 1\).*{board.path}"):
             link.send("M400")
-    # The silence was nudged with bare newlines before giving up (they cost nothing).
+    # Each silence resent the whole line (a lost line is not brought back by a newline).
+    assert board.received.count("N1 M400*38") >= 2, board.received
     board.close()
 
 
@@ -122,23 +123,23 @@ def test_no_start_from_a_dead_port_is_a_clear_error() -> None:
     path = os.ttyname(slave)
     os.close(slave)
     with pytest.raises(LinkTimeout, match="no reply to 'M110 N0'"):
-        RigLink(path, hello_after_s=0.3, timeout_s=0.8)
+        RigLink(path, hello_after_s=0.3, timeout_s=0.8).connect()
     os.close(master)
 
 
 def test_missing_port_is_named() -> None:
     with pytest.raises(LinkError, match="/dev/no-such-port"):
-        RigLink("/dev/no-such-port")
+        RigLink("/dev/no-such-port").connect()
 
 
 def test_check_raises_firmware_errors_with_the_line() -> None:
-    link = RigLink(TwinPort(FirmwareTwin()))
-    with pytest.raises(FirmwareError, match=r"line 1 \('G1 X500'\): Error:Out of travel: X 500 not in \[-80, 80\]"):
+    link = RigLink(TwinPort(FirmwareTwin())).connect()
+    with pytest.raises(FirmwareError, match=r"line 1 \('G1 X500'\): echo:Refused: Out of travel: X 500 not in \[-80, 80\]"):
         link.send("G1 X500", check=True)
 
 
 def test_a_move_that_dies_on_an_end_stop_raises_on_the_wait() -> None:
-    link = RigLink(TwinPort(FirmwareTwin()))
+    link = RigLink(TwinPort(FirmwareTwin())).connect()
     link.send("M211 S0")
     link.send("G1 X90")
     with pytest.raises(FirmwareError, match=r"'M400'\): Error:Endstop hit: X"):
@@ -147,13 +148,13 @@ def test_a_move_that_dies_on_an_end_stop_raises_on_the_wait() -> None:
 
 def test_dropped_bytes_are_recovered_over_a_pty() -> None:
     with TwinRig() as twin:
-        with RigLink(twin.path, nudge_s=0.2) as link:
+        with RigLink(twin.path, resend_after_s=0.5) as link:
             twin.uart_fault("drop", 0.01)
             for i in range(60):
                 link.send(f"G1 X{i % 9} Y{i % 5}")
             twin.uart_fault("drop", 0.0)
             link.send("M400")
-            assert link.counts() == {"X": 44, "Y": 36, "Z": 0, "A": 0}
+            assert link.counts() == {"S1": 44, "S2": 36, "S3": 0, "S4": 0}
         assert any(e["ev"] == "uart_fault" for e in twin.events)
 
 
@@ -164,8 +165,69 @@ def test_parse_counts_rejects_a_line_without_counts() -> None:
 
 def test_a_port_that_goes_away_mid_command_is_a_clear_error() -> None:
     twin = TwinRig()
-    link = RigLink(twin.path)
+    link = RigLink(twin.path).connect()
     twin.stop()  # the rig's end of the line is gone
     with pytest.raises(LinkError, match=rf"serial link {twin.path} lost"):
         link.send("M400", timeout_s=3)
     link.close()
+
+
+def test_unprompted_lines_reach_listeners_as_they_arrive() -> None:
+    """The reader thread hands over an end-stop report while no command is in flight."""
+    seen: list[tuple[str, str]] = []
+    got = threading.Event()
+
+    def listener(kind: str, line: str) -> None:
+        seen.append((kind, line))
+        if kind == "endstop":
+            got.set()
+
+    with TwinRig() as twin, RigLink(twin.path) as link:
+        link.add_listener(listener)
+        link.send("M211 S0", check=True)
+        link.send("G1 X90", check=True)  # answered once planned; the switch closes later
+        assert got.wait(30), seen
+        assert ("endstop", "Error:Endstop hit: X") in seen
+        assert link.poll()[-1] == "Error:Endstop hit: X"  # and kept for the caller
+
+
+def test_a_board_reset_between_commands_is_seen_and_renumbered() -> None:
+    resets = threading.Event()
+    with TwinRig() as twin, RigLink(twin.path) as link:
+        link.add_listener(lambda kind, line: kind == "reset" and resets.set())
+        for _ in range(3):
+            link.send("M114")
+        twin.reset()  # the watchdog, a brown-out: the banner comes unasked
+        assert resets.wait(10)
+        assert link.send("M115").lines[0].startswith("FIRMWARE_NAME:btfrig")  # renumbered from 0
+        assert link.resets == 1 and link.boot_lines[0] == "start"
+
+
+def test_a_lost_port_fails_the_command_and_the_next_one_reconnects(tmp_path) -> None:
+    """A USB port that goes away comes back under the same name (here: a symlink)."""
+    port = tmp_path / "ttyACM0"
+    first = TwinRig()
+    port.symlink_to(first.path)
+    link = RigLink(str(port), reconnect_s=5).connect()
+    link.send("G1 X5", check=True)
+    first.stop()
+    with pytest.raises(LinkError, match="lost"):
+        link.send("M400", timeout_s=5)
+    with TwinRig() as second:
+        port.unlink()
+        port.symlink_to(second.path)
+        assert link.counts() == {"S1": 0, "S2": 0, "S3": 0, "S4": 0}  # a fresh board
+        assert link.resets == 1
+    link.close()
+
+
+def test_a_late_answer_to_an_older_copy_is_not_taken_for_this_line() -> None:
+    """The old desync: `Resend: r` below the line in flight made the host resend r..n and
+    take the first ok for n's. Now the stale answer is ignored and n gets its own reply."""
+    stale = "Error:checksum mismatch, Last Line: 0\nResend: 1\nok\nX:0 Count X:7 Y:0\nok\n"
+    board = ScriptedBoard(["ok\n", stale])
+    with RigLink(board.path) as link:
+        link.send("G1 X1")
+        assert link.counts() == {"S1": 7, "S2": 0}
+    assert board.received[-1] == "N2 M114*37"  # nothing resent from line 1
+    board.close()
