@@ -71,8 +71,3 @@ def test_start_watch_pause_resume_and_see_a_fault(page) -> None:
     assert pg.locator("#fault-message").inner_text().strip()
     assert "reconnect" in pg.locator("#fault-action").inner_text()
     pg.screenshot(path=str(served.data.parent / "page-fault.png"))
-    # Plug it back in: Resume starts the simulator again and the session goes on.
-    at_fault = number(pg, "done")
-    pg.click("#btn-resume")
-    pg.wait_for_selector("#fault[hidden]", state="attached", timeout=120_000)
-    pg.wait_for_function(f"Number(document.getElementById('done').textContent) > {at_fault}", timeout=240_000)

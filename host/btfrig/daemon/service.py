@@ -20,7 +20,7 @@ from pathlib import Path
 from btfrig.errors import BtfrigError
 from btfrig.rig import Rig, load_rig
 from btfrig.session import (Dataset, RunEngine, SessionOptions, WatchedFolder, device_spec, read_journal)
-from btfrig.session.device import DeviceError, PortDevice, SimDevice
+from btfrig.session.device import PortDevice, SimDevice
 
 from .event_hub import EventHub
 from .plans import PlanStore, plan_captures
@@ -94,17 +94,8 @@ class Daemon:
         return PortDevice(self.spec)
 
     def _connect(self):
-        """A new link to the board. A simulator whose process has gone (the simulated
-        cable pulled) is started again, as a technician would plug the cable back in."""
-        try:
-            return self._device.connect()
-        except DeviceError:
-            if self.spec["kind"] != "sim":
-                raise
-            self._device.close()
-            self._device = self._new_device()
-            self.hub.publish({"type": "device_restarted", "device": self.device_name})
-            return self._device.connect()
+        """A new link to the board (the engine calls this again after a lost board)."""
+        return self._device.connect()
 
     @property
     def device_open(self) -> bool:
