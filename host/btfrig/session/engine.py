@@ -39,8 +39,9 @@ from pathlib import Path
 from typing import Callable
 
 import btfrig
+from btfrig.errors import BtfrigError
 from btfrig.link.plan_gcode import approach_moves, degrees_for_steps, rig_setup_gcode, shutter_lines, check_rig_settings
-from btfrig.link.line_protocol import LinkError, Reply
+from btfrig.link.line_protocol import BoardReset, LinkError, Reply
 from btfrig.link.riglink import RigLink
 from btfrig.planning import joint_steps
 
@@ -128,10 +129,14 @@ class RunEngine:
         self._ingest_stop = threading.Event()
         self._ingest: threading.Thread | None = None
         self._last_arrival = 0.0
+        self._last_ping = 0.0
+        self._endstop_report: str | None = None
+        self._endstop_seen: list[str] = []  # end-stop reports an allowed command met (the step check)
         self._last_frame: str | None = None
         self._largest_frame = 0
         self._started_at: float | None = None
         self._captures_this_run = 0
+        self._shots_this_run = 0
         self._manifest_at = 0.0
         self._thread: threading.Thread | None = None
         self._journal = None
@@ -220,7 +225,7 @@ class RunEngine:
     def run(self) -> str:
         """Runs until complete, aborted or failed (pauses wait inside); returns the state."""
         self._started_at = time.monotonic()
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         exit_status, reason = "failed", None
         self._journal = self.dataset.open_journal()
         try:
@@ -250,6 +255,7 @@ class RunEngine:
             raise
         finally:
             self.timing["run_s"] = time.perf_counter() - t0
+            self.timing["cpu_s"] = time.process_time() - cpu0  # this process, every thread
             self._shutdown(exit_status, reason)
         return self._run_state
 
@@ -299,27 +305,36 @@ class RunEngine:
     def _prepare(self) -> None:
         if self._link is not None and not self._needs_homing:
             return
+        live = None
+        if self._link is not None:
+            try:
+                self._send("M999 S1", allow_stopped=True)  # leave a stopped state (end-stop hit, failed homing)
+                # The board did not restart: its counts are where the joints stopped (an
+                # end-stop hit stops every joint mid-move), the switchless one included.
+                live = self._counts()
+            except SessionFault as exc:
+                if exc.fault.code not in ("board_lost", "board_reset"):
+                    raise
+                live = None  # the board went away meanwhile (_send closed the link): connect again
         if self._link is None:
             try:
                 self._link = self._connect()
-            except LinkError as exc:
+            except (BtfrigError, OSError) as exc:  # LinkError, a simulator that is gone
                 raise SessionFault("board_lost", f"cannot connect to the board: {exc}") from None
-            except OSError as exc:
-                raise SessionFault("board_lost", f"cannot connect to the board: {exc}") from None
+            if hasattr(self._link, "add_listener"):  # end-stop reports arrive on their own
+                self._link.add_listener(self._on_link_line)
             self._emit("connected", port=self._link.port_name, boot=self._link.boot_lines[:3])
-        else:
-            self._send("M999 S1", allow_stopped=True)  # leave a stopped state (end-stop hit, failed homing)
         for line in rig_setup_gcode(self.rig):
             self._send(line)
         try:
             check_rig_settings(self.rig, self._send("M503").lines)
-        except btfrig.errors.BtfrigError as exc:
+        except BtfrigError as exc:
             raise SessionFault("settings_mismatch", str(exc)) from None
         self._emit("settings_checked", lines=len(rig_setup_gcode(self.rig)))
-        self._home()
+        self._home(live)
         self._needs_homing = False
 
-    def _home(self) -> None:
+    def _home(self, live: dict[str, int] | None) -> None:
         s3 = self._turntable_joint()
         state = self._state
         if not state.turntable_zeroed:
@@ -330,7 +345,8 @@ class RunEngine:
         else:
             z_steps = None
             if s3:
-                z_steps = self._turntable_steps(s3)
+                from_board = live.get(s3) if live and self.options.turntable_deg is None else None
+                z_steps = from_board if from_board is not None else self._turntable_steps(s3)
             self._send("G28", homing=True)
             if s3:
                 deg = degrees_for_steps(z_steps, self.rig.joints[s3].steps_per_degree, where="turntable")
@@ -428,6 +444,7 @@ class RunEngine:
         now = time.time()
         self._outstanding.append(_Pending(shot, attempt, now))
         self._emit("shutter", capture=shot.capture, shot=shot.key, attempt=attempt, shutter_count=int(count))
+        self._shots_this_run += 1
         if shot.kind == "capture":
             self._captures_this_run += 1
 
@@ -496,11 +513,13 @@ class RunEngine:
                 target = dict(counts_before)
                 target[jid] = beyond
                 self._emit("move", shot=None, to=target, targets=[target], purpose="step_check", **{"from": counts_before})
+                self._endstop_seen = []
                 self._send("G1 " + " ".join(
                     f"{j.gcode_axis}{degrees_for_steps(target[k], j.steps_per_degree, where='step check')}"
-                    for k, j in self.rig.joints.items()))
+                    for k, j in self.rig.joints.items()), allow_stopped=True)
                 reply = self._send("M400", allow_stopped=True)
                 counts = self._counts()
+                reply.lines.extend(self._endstop_seen)
                 hit = counts[jid]
                 hits[jid] = {"expected": expected, "hit": hit}
                 if not any(f"Endstop hit: {joint.gcode_axis}" in ln for ln in reply.lines):
@@ -618,6 +637,7 @@ class RunEngine:
                 if not block:
                     return
                 self._check_missing()
+                self._ping_while_waiting()
                 with self._lock:
                     if self._abort:
                         raise SessionAborted("aborted by the operator")
@@ -634,6 +654,16 @@ class RunEngine:
             except queue.Empty:
                 return
 
+    def _ping_while_waiting(self) -> None:
+        """Waiting long for the camera, the runner checks now and then that the board is
+        still there (M105, which moves nothing and takes no time on the rig's clock), so
+        a lost board is found while waiting, not after."""
+        now = time.monotonic()
+        if self._link is None or now - max(self._last_arrival, self._last_ping) < 1.0:
+            return
+        self._last_ping = now
+        self._send("M105")
+
     def _match(self, item: FrameCheck | BaseException) -> None:
         if isinstance(item, BaseException):
             raise SessionFault("frame_corrupt", f"reading the camera's folder {self.frames.folder} failed: {item}")
@@ -641,7 +671,14 @@ class RunEngine:
         self._last_arrival = time.monotonic()
         hw = self._state.capture_high_water
         if check.capture_ts is not None and hw is not None and check.capture_ts <= hw:
-            return self._reject(check, "stale", None)
+            self._reject(check, "stale", None)
+            if self._outstanding:
+                # Older than a frame already seen, while shots wait: a stale file, or the
+                # camera's clock went back. Either way no waiting shot can be matched
+                # for sure: follow the camera's clock and retake them all.
+                self._emit("camera_clock", capture_ts=check.capture_ts, previous_ts=hw)
+                self._retake_waiting(arrived=1)
+            return
         if not self._outstanding:
             return self._reject(check, "unexpected", None)
         pending = self._outstanding.popleft()
@@ -680,12 +717,18 @@ class RunEngine:
         started = max(oldest.fired, time.time() - (time.monotonic() - self._last_arrival)) if self._last_arrival else oldest.fired
         if time.time() - started < self.options.frame_timeout_s:
             return
-        # The camera missed a shutter, or stopped. Files still arriving could belong to
-        # any of the waiting shots: none is matched; all are retaken.
+        self._retake_waiting()
+
+    def _retake_waiting(self, *, arrived: int = 0) -> None:
+        """The camera missed a shutter, stopped, or its clock jumped. Files still arriving
+        could belong to any of the waiting shots: none is matched; all are retaken. As
+        many files as shots were waiting are set aside as they come (`arrived` came
+        already), or until none has come for a frame timeout (`quiet_s` at the least)."""
         waiting = list(self._outstanding)
         self._outstanding.clear()
-        quiet_until = time.monotonic() + self.options.quiet_s
-        while time.monotonic() < quiet_until:
+        quiet = max(self.options.quiet_s, self.options.frame_timeout_s)
+        quiet_until = time.monotonic() + quiet
+        while time.monotonic() < quiet_until and arrived < len(waiting):
             try:
                 item = self._arrivals.get(timeout=0.05)
             except queue.Empty:
@@ -693,7 +736,8 @@ class RunEngine:
             if isinstance(item, BaseException):
                 continue
             self._reject(item, "ambiguous", None)
-            quiet_until = time.monotonic() + self.options.quiet_s
+            arrived += 1
+            quiet_until = time.monotonic() + quiet
         worst = None
         for p in waiting:
             self._emit("frame_missing", capture=p.shot.capture, shot=p.shot.key, attempt=p.attempt,
@@ -719,8 +763,12 @@ class RunEngine:
         if self._link is None:
             raise SessionFault("board_lost", f"no link to the board while sending {line!r}")
         t0 = time.perf_counter()
+        resets = getattr(self._link, "resets", 0)
         try:
             reply = self._link.send(line, timeout_s=self.options.command_timeout_s)
+        except BoardReset as exc:
+            self._close_link()
+            raise SessionFault("board_reset", str(exc)) from None
         except LinkError as exc:
             text = str(exc)
             self._close_link()
@@ -729,9 +777,19 @@ class RunEngine:
             raise SessionFault("board_lost", text) from None
         finally:
             self.timing["link_s"] += time.perf_counter() - t0
-        for err in reply.errors:
+        if getattr(self._link, "resets", 0) != resets:
+            # The link renumbered after a reset (or reopened a lost port) on its own: the
+            # board has lost its position and homing, whatever this command's reply says.
+            self._close_link()
+            raise SessionFault("board_reset", f"the board reset (or its port was reopened) around {line!r}")
+        lines_seen = list(reply.errors)
+        report, self._endstop_report = self._endstop_report, None
+        if report:
+            lines_seen.insert(0, report)
+        for err in lines_seen:
             if "Endstop hit" in err:
                 if allow_stopped:
+                    self._endstop_seen.append(err)
                     continue
                 raise SessionFault("endstop_hit", f"{err.removeprefix('Error:')} during {line!r} (line {reply.line_number})")
             if "Homing failed" in err:
@@ -742,6 +800,10 @@ class RunEngine:
                 continue
             raise SessionFault("firmware_error", f"the firmware refused {line!r} (line {reply.line_number}): {err}")
         return reply
+
+    def _on_link_line(self, kind: str, line: str) -> None:
+        if kind == "endstop":
+            self._endstop_report = line
 
     def _send_lines(self, lines: list[str]) -> Reply:
         """Sends lines; returns the reply of the one that reported the shutter (else the last)."""
@@ -812,11 +874,13 @@ class RunEngine:
                 pass
         self._close_link()
         self.frames.close()
-        with self._lock:
-            self._run_state = exit_status if exit_status in STATES else "failed"
-            self._wake.notify_all()
         try:
             self._emit("stop", exit_status=exit_status, reason=reason,
-                       captures_stored=self.status()["captures_stored"])
+                       captures_stored=self.status()["captures_stored"], shots_this_run=self._shots_this_run,
+                       timing={k: round(v, 4) for k, v in self.timing.items()})
         finally:
+            # The final state shows only once the journal and the manifest say so.
+            with self._lock:
+                self._run_state = exit_status if exit_status in STATES else "failed"
+                self._wake.notify_all()
             self._journal.close()
