@@ -12,7 +12,6 @@ showing its planned pose.
 
 from __future__ import annotations
 
-import io
 import threading
 from pathlib import Path
 
@@ -33,11 +32,18 @@ class TetheredTwin:
         self.folder = folder
         self.drop = lambda ev: False  # a camera that misses a shutter when this says so
         model = rig_model(rig_file)
-        self.camera = CameraWorker(model.rig, model, folder, io.StringIO(), threading.Lock(), downscale=8)
+        self.camera = CameraWorker(model.rig, model, folder, lambda ev: None, downscale=8)
+        self._dropping = False      # the camera missed the last shutter ...
+        self._dropped: set[int] = set()  # ... so it never renders that exposure
         self.twin = TwinRig(model, speed=50, start_steps=start_steps, on_event=self._on_event)
 
     def _on_event(self, ev: dict) -> None:
-        if ev["ev"] == "shutter" and self.drop(ev):
+        if ev["ev"] == "shutter":
+            self._dropping = bool(self.drop(ev))
+        elif ev["ev"] == "exposure" and ev["k"] == 0 and self._dropping:
+            self._dropped.add(ev["frame"])
+            self._dropping = False
+        if ev.get("frame") in self._dropped and ev["ev"] in ("exposure", "frame_written"):
             return
         self.camera.on_event(ev)
 
