@@ -11,11 +11,11 @@ ended by the time the next runner opens the port.
 from __future__ import annotations
 
 import random
-
-import pytest
 import signal
 import subprocess
 from pathlib import Path
+
+import pytest
 
 from btfrig.session import read_journal
 from tests.sessionrun import SimServe, btfrig, check_complete_dataset, journal_lines, make_plan, small_scheme, wait_until
