@@ -15,16 +15,22 @@ from btfrig.rig import Rig, load_rig
 
 
 def quick_rig(rig_path: Path, out_dir: Path, *, speed_factor: float = 4.0, accel_factor: float = 16.0,
-              settle_s: float = 0.05) -> Path:
-    """The default rig with faster joints and a short settle, so firmware-in-the-loop runs
-    cover a whole plan in little simulated time. Everything else (gears, limits,
-    switches) stays as it is, so the step targets are those of the real rig."""
+              settle_s: float = 0.05, exposure_s: float | None = None, write_s: float | None = 0.2) -> Path:
+    """The default rig with faster joints, a short settle, a fast card (`write_s`, so the
+    camera's buffer never paces the quicker captures; None keeps the rig's 1.5 s) and, if
+    given, another exposure, so firmware-in-the-loop runs cover a whole plan in little
+    simulated time. Everything else (gears, limits, switches) stays as it is, so the step
+    targets are those of the real rig."""
     data = yaml.safe_load(rig_path.read_text())
     data["name"] = data["name"] + "-quick"
     for joint in data["joints"].values():
         joint["max_speed_deg_s"] = joint["max_speed_deg_s"] * speed_factor
         joint["max_accel_deg_s2"] = joint["max_accel_deg_s2"] * accel_factor
     data["timing"]["settle_s"] = settle_s
+    if exposure_s is not None:
+        data["camera"]["exposure_s"] = exposure_s
+    if write_s is not None:
+        data["camera"]["write_s"] = write_s
     out = out_dir / "quick-rig.yaml"
     out.write_text(yaml.safe_dump(data, sort_keys=False))
     return out
@@ -39,9 +45,10 @@ def run_lines(link: RigLink, lines: list[str]) -> list[str]:
     return errors
 
 
-def quick_filipA_plan(rig_path: Path, out_dir: Path) -> tuple[Rig, Plan]:
-    """The quick rig and its filipA x filipA plan (121 captures), made by `btfrig plan`."""
-    rig_file = quick_rig(rig_path, out_dir)
+def quick_filipA_plan(rig_path: Path, out_dir: Path, **quick: float | None) -> tuple[Rig, Plan]:
+    """The quick rig (`quick` goes to quick_rig) and its filipA x filipA plan (121
+    captures), made by `btfrig plan`."""
+    rig_file = quick_rig(rig_path, out_dir, **quick)
     plan_file = out_dir / "plan.yaml"
     done = subprocess.run([sys.executable, "-m", "btfrig.cli", "plan", "--scheme", "filipA:filipA",
                            "--rig", str(rig_file), "--out", str(plan_file), "--json"],

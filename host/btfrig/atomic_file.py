@@ -6,7 +6,9 @@ The temporary name starts with a dot and does not end in the target's suffix, so
 program watching the folder for `*.dng` or `*.yaml` never picks up a half-written file.
 
 Every file the software writes goes through here: `write_atomic` for bytes in hand,
-`open_atomic` for writers that want a file object.
+`open_atomic` for writers that want a file object, and `write_pending` +
+`commit_pending` for a file written now that must appear later (the synthetic camera's
+frame, which appears when the simulated card has written it).
 """
 
 from __future__ import annotations
@@ -38,25 +40,27 @@ def open_atomic(path: str | Path, *, parents: bool = False) -> Iterator[BinaryIO
     path = Path(path)
     if parents:
         path.parent.mkdir(parents=True, exist_ok=True)
+    with _pending(path) as (f, tmp):
+        yield f
+    commit_pending(tmp, path)
+
+
+@contextlib.contextmanager
+def _pending(path: Path) -> Iterator[tuple[BinaryIO, Path]]:
+    """A fsynced temporary file beside `path`, removed again if the block raises."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
     try:
         umask = os.umask(0)
         os.umask(umask)
         os.fchmod(fd, 0o666 & ~umask)  # mkstemp's 0600 would hide the file from other users
         with os.fdopen(fd, "wb") as f:
-            yield f
+            yield f, Path(tmp)
             f.flush()
             os.fsync(f.fileno())
-        os.replace(tmp, path)
     except BaseException:  # a full disk or bad data must not leave a temporary file behind
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
-    dir_fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
 
 
 def write_atomic(path: str | Path, data: bytes, *, parents: bool = False) -> None:
@@ -64,3 +68,28 @@ def write_atomic(path: str | Path, data: bytes, *, parents: bool = False) -> Non
     a failure leaves the old file and no temporary file."""
     with open_atomic(path, parents=parents) as f:
         f.write(data)
+
+
+def write_pending(path: str | Path, data: bytes) -> Path:
+    """The first half of `write_atomic`, for a file that must appear later: `data`,
+    fsynced under a hidden temporary name beside `path`, which is returned.
+    `commit_pending(tmp, path)` puts it in place; a failure leaves no temporary file."""
+    path = Path(path)
+    with _pending(path) as (f, tmp):
+        f.write(data)
+    return tmp
+
+
+def commit_pending(tmp: str | Path, path: str | Path) -> None:
+    """The second half: rename the temporary file over `path`, fsync the folder."""
+    path = Path(path)
+    try:
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    dir_fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)

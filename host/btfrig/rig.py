@@ -177,6 +177,8 @@ class Camera(_Strict):
     distance_m: Length_m
     focal_length_mm: Length_mm
     exposure_s: Seconds
+    exposure_margin_s: Seconds
+    buffer_frames: Annotated[int, Field(ge=1, le=256)]
     write_s: Seconds
     shutter: Literal["ml-l3"]
 

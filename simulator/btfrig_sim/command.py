@@ -33,6 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="photosites binned per pixel side: 4 (default) gives 1504 x 1004, 8 a quick 752 x 502")
     s.add_argument("--realtime", action="store_true", help="simavr: run at real time instead of as fast as possible")
     s.add_argument("--speed", type=float, default=1.0, help="twin: simulated seconds per wall second while idle")
+    s.add_argument("--control", action="store_true",
+                   help="read control commands from stdin, one per line (scene, sync, status, reset, stall, "
+                        "endstop, uart; docs/simulator.md); each is answered by an `ack` event")
     s.set_defaults(func=run)
 
 
@@ -44,8 +47,8 @@ def run(args: argparse.Namespace) -> int:
         return 1
     try:
         return serve(firmware=args.firmware, rig_path=args.rig, camera_dir=args.camera,
-                     camera_downscale=args.camera_downscale,
-                     realtime=args.realtime, speed=args.speed)
+                     camera_downscale=args.camera_downscale, realtime=args.realtime, speed=args.speed,
+                     control_in=sys.stdin if args.control else None)
     except BtfrigError as exc:
         print(f"btfrig sim: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1

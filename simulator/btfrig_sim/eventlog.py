@@ -19,7 +19,12 @@ class SimulatorError(BtfrigError):
 
 
 class EventLog:
-    """The events seen so far, with a way to wait for one."""
+    """The events seen so far, with a way to wait for one.
+
+    Events reach the log from the simulator's own thread, so an event the rig emitted
+    before its reply may not be here yet when the reply arrives: call the rig's `sync()`
+    first (it returns once every event emitted before the call is in the log).
+    """
 
     def __init__(self) -> None:
         self.events: list[dict] = []
@@ -30,9 +35,15 @@ class EventLog:
             self.events.append(ev)
             self._cond.notify_all()
 
-    def of(self, kind: str) -> list[dict]:
+    def of(self, kind: str, start: int = 0) -> list[dict]:
+        """The events of one kind, from index `start` (a `mark()`) on."""
         with self._cond:
-            return [e for e in self.events if e["ev"] == kind]
+            return [e for e in self.events[start:] if e["ev"] == kind]
+
+    def mark(self) -> int:
+        """The index the next event will have: pass it as `start` to see only later ones."""
+        with self._cond:
+            return len(self.events)
 
     def wait_for(self, pred: Callable[[dict], bool], timeout_s: float = 10.0, start: int = 0) -> dict:
         deadline = time.monotonic() + timeout_s

@@ -17,6 +17,7 @@ from btfrig import firmware_facts as facts
 from btfrig.planning.joint_steps import angle_to_steps, file_decimal
 from btfrig.rig import Rig, load_rig
 
+from .camera_body import SAMPLES as CAMERA_SAMPLES
 
 def harness_pin(pin: str) -> str:
     """A facts pin ("D54 PF0") as the harness takes it: port letter and bit ("F0")."""
@@ -108,4 +109,9 @@ def harness_settings(model: RigModel, *, start_steps: dict[str, int] | None = No
     out["ir.table_us"] = ",".join(str(d) for d in ML_L3_US)
     out["light.pin"] = LIGHT_PIN
     out["light.active_high"] = "1"
+    cam = model.rig.camera
+    out["camera.exposure_s"] = repr(float(cam.exposure_s))
+    out["camera.write_s"] = repr(float(cam.write_s))
+    out["camera.buffer_frames"] = str(cam.buffer_frames)
+    out["camera.samples"] = str(CAMERA_SAMPLES)
     return out

@@ -128,6 +128,12 @@ class SimavrRig:
             raise SimulatorError(f"btfrig-simavr refused control command {command!r}")
         return ev
 
+    def sync(self) -> float:
+        """Waits until every event the harness emitted before this call is in the log,
+        and returns the simulated time of that moment. The harness answers control lines
+        in order with its event output, so its acknowledgement follows them all."""
+        return float(self.control("sync")["t"])
+
     def reset(self) -> None:
         self.control("reset")
 

@@ -30,6 +30,8 @@ def m240(fw: FirmwareTwin, c: Command) -> None:
         fw.shutters_total += f == 0
         fw.emit("ir_frame" if f else "shutter", count=fw.shutters_total, repeat=f > 0,
                 durations_us=table, carrier_hz=s.carrier_hz)
+        if f == 0:
+            fw.camera.trigger(fw.time)  # the camera acts on the first frame it decodes
     fw.shutter_count += 1
     fw.println(f"echo:Shutter:{fw.shutter_count}")
 

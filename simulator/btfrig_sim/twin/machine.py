@@ -26,6 +26,7 @@ from collections import deque
 from fractions import Fraction
 from typing import Callable
 
+from btfrig_sim.camera_body import CameraBody
 from btfrig_sim.rigmodel import AXIS_ORDER, SWITCH_LABELS, RigModel, power_up_steps, rig_model
 
 from . import commands_io, commands_motion, commands_settings
@@ -95,6 +96,10 @@ class FirmwareTwin:
         # come while it is idle; during a command that waits they arrive into the ring.
         self._wire: deque[tuple[float, int]] = deque()
         self._wire_t = 0.0
+        cam = self.model.rig.camera  # the camera is not the board: a reset leaves it as it is
+        self.camera = CameraBody(exposure_s=cam.exposure_s, write_s=cam.write_s, buffer_frames=cam.buffer_frames,
+                                 emit=self.emit,
+                                 steps_seen=lambda: {m.model.letter: m.steps_seen for m in self.motors})
         self._boot("power-up")
 
     # ------------------------------------------------------------------ plumbing
@@ -416,9 +421,11 @@ class FirmwareTwin:
         while True:
             hit = self._pending_hit
             next_busy = self._busy_last + BUSY_INTERVAL_S if self._waiting else None
+            shot = self.camera.next_due()  # the camera's exposure samples and card writes
             if self._wire and self._executing:
                 arrives = self._wire[0][0]
-                if arrives <= t and (hit is None or arrives <= hit[0]) and (next_busy is None or arrives <= next_busy):
+                if arrives <= t and (hit is None or arrives <= hit[0]) and (next_busy is None or arrives <= next_busy) \
+                        and arrives <= shot:
                     if arrives > self.time:
                         self.settle_motion(arrives)
                         self.time = arrives
@@ -427,7 +434,7 @@ class FirmwareTwin:
                         raise _Abort  # M112 or a verified M410 arrived meanwhile
                     continue
             if self.wait_hook is not None and self._executing:
-                step_to = min([t] + [x for x in (hit[0] if hit else None, next_busy) if x is not None])
+                step_to = min([t, shot] + [x for x in (hit[0] if hit else None, next_busy) if x is not None])
                 if step_to > self.time:
                     allowed = self.wait_hook(step_to)
                     if self.abort_epoch != epoch:
@@ -436,6 +443,11 @@ class FirmwareTwin:
                         self.settle_motion(allowed)
                         self.time = max(self.time, allowed)
                         continue
+            if shot <= t and (hit is None or shot < hit[0]) and (next_busy is None or shot < next_busy):
+                self.settle_motion(shot)
+                self.time = max(self.time, shot)
+                self.camera.poll(self.time)
+                continue
             if hit is not None and hit[0] <= t and (next_busy is None or hit[0] <= next_busy):
                 self.time = max(self.time, hit[0])
                 homing_stop = self._take_hit()
