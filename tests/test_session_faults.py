@@ -12,7 +12,6 @@ showing its planned pose.
 
 from __future__ import annotations
 
-import io
 import threading
 from pathlib import Path
 
@@ -27,23 +26,32 @@ from tests.sessionrun import check_complete_dataset, make_plan, small_scheme, wa
 
 
 class TetheredTwin:
-    """The twin on a pty, its shutter events rendered by the synthetic camera into a folder."""
+    """The twin on a pty, its camera body's exposures rendered by the synthetic camera into a folder."""
 
     def __init__(self, rig_file: Path, folder: Path, *, start_steps: dict | None = None) -> None:
         self.folder = folder
         self.drop = lambda ev: False  # a camera that misses a shutter when this says so
+        self._skip_next = False
+        self._skip_frame = None
+        self.camera_events: list[dict] = []
         model = rig_model(rig_file)
-        self.camera = CameraWorker(model.rig, model, folder, io.StringIO(), threading.Lock(), downscale=8)
+        self.camera = CameraWorker(model.rig, model, folder, self.camera_events.append, downscale=8)
         self.twin = TwinRig(model, speed=50, start_steps=start_steps, on_event=self._on_event)
 
     def _on_event(self, ev: dict) -> None:
-        if ev["ev"] == "shutter" and self.drop(ev):
+        kind = ev["ev"]
+        if kind == "shutter" and self.drop(ev):
+            self._skip_next = True  # the exposure this shutter opens never becomes a frame
+        if kind == "exposure" and ev.get("k") == 0 and self._skip_next:
+            self._skip_frame, self._skip_next = ev["frame"], False
+        if kind in ("exposure", "frame_written") and ev.get("frame") == self._skip_frame:
             return
         self.camera.on_event(ev)
 
     def stop(self) -> dict:
+        summary = self.twin.stop()
         self.camera.close()
-        return self.twin.stop()
+        return summary
 
 
 @pytest.fixture(scope="module")
