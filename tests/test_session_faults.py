@@ -26,30 +26,32 @@ from tests.sessionrun import check_complete_dataset, make_plan, small_scheme, wa
 
 
 class TetheredTwin:
-    """The twin on a pty, its shutter events rendered by the synthetic camera into a folder."""
+    """The twin on a pty, its camera body's exposures rendered by the synthetic camera into a folder."""
 
     def __init__(self, rig_file: Path, folder: Path, *, start_steps: dict | None = None) -> None:
         self.folder = folder
         self.drop = lambda ev: False  # a camera that misses a shutter when this says so
+        self._skip_next = False
+        self._skip_frame = None
+        self.camera_events: list[dict] = []
         model = rig_model(rig_file)
-        self.camera = CameraWorker(model.rig, model, folder, lambda ev: None, downscale=8)
-        self._dropping = False      # the camera missed the last shutter ...
-        self._dropped: set[int] = set()  # ... so it never renders that exposure
+        self.camera = CameraWorker(model.rig, model, folder, self.camera_events.append, downscale=8)
         self.twin = TwinRig(model, speed=50, start_steps=start_steps, on_event=self._on_event)
 
     def _on_event(self, ev: dict) -> None:
-        if ev["ev"] == "shutter":
-            self._dropping = bool(self.drop(ev))
-        elif ev["ev"] == "exposure" and ev["k"] == 0 and self._dropping:
-            self._dropped.add(ev["frame"])
-            self._dropping = False
-        if ev.get("frame") in self._dropped and ev["ev"] in ("exposure", "frame_written"):
+        kind = ev["ev"]
+        if kind == "shutter" and self.drop(ev):
+            self._skip_next = True  # the exposure this shutter opens never becomes a frame
+        if kind == "exposure" and ev.get("k") == 0 and self._skip_next:
+            self._skip_frame, self._skip_next = ev["frame"], False
+        if kind in ("exposure", "frame_written") and ev.get("frame") == self._skip_frame:
             return
         self.camera.on_event(ev)
 
     def stop(self) -> dict:
+        summary = self.twin.stop()
         self.camera.close()
-        return self.twin.stop()
+        return summary
 
 
 @pytest.fixture(scope="module")
