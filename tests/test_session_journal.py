@@ -59,3 +59,21 @@ def test_subscribers_get_every_event_and_a_failing_one_is_dropped() -> None:
     assert [e["seq"] for e in got] == [0, 1, 2]
     assert [q.get_nowait()["seq"] for _ in range(3)] == [0, 1, 2]
     assert len(bus.failed) == 1 and isinstance(bus.failed[0][1], RuntimeError)
+
+
+def test_a_frame_that_leaves_the_folder_between_scan_and_stat_is_skipped(tmp_path) -> None:
+    """The engine moves a stored frame out of the folder while the ingest thread polls it:
+    the poll must pass over the vanished file, not fail the session (seen in `make demo`)."""
+    from btfrig.session.frames import WatchedFolder
+
+    folder = WatchedFolder(tmp_path)
+    folder.start()
+    frame = tmp_path / "DSC_0001.dng"
+    frame.write_bytes(b"x" * 64)
+    stale = folder._scan()  # listed by this poll's scan, not yet stat'ed ...
+    frame.unlink()  # ... when the engine stores it elsewhere
+    folder._scan = lambda: stale
+    assert folder.poll() == []
+    folder._scan = WatchedFolder._scan.__get__(folder)
+    frame.write_bytes(b"y" * 64)  # a new file of that name is still seen, after its size settles
+    assert folder.poll() == [] and folder.poll() == [frame]

@@ -80,7 +80,11 @@ class WatchedFolder:
         for entry in sorted(self._scan(), key=_arrival_key):
             if entry.name in self._seen:
                 continue
-            st = entry.stat()
+            try:
+                st = entry.stat()
+            except FileNotFoundError:  # it left the folder after the scan (stored by the engine meanwhile)
+                self._growing.pop(entry.name, None)
+                continue
             sig = (st.st_size, st.st_mtime_ns)
             if st.st_size > 0 and self._growing.get(entry.name) == sig:
                 self._seen.add(entry.name)
