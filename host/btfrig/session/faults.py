@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from btfrig.errors import BtfrigError
 
 # code -> (what to do, whether resuming must home the rig again first)
-TODO = {
+WHAT_TO_DO = {
     "stall": ("the joint lost steps: check the motor, its driver's current and that nothing binds the joint; "
               "resume homes the rig and retakes every capture since the last good step check", True),
     "endstop_hit": ("a switch closed during a normal move: the joint lost steps or the switch is stuck; "
@@ -47,11 +47,11 @@ class Fault:
 
     @property
     def todo(self) -> str:
-        return TODO[self.code][0]
+        return WHAT_TO_DO[self.code][0]
 
     @property
     def needs_homing(self) -> bool:
-        return TODO[self.code][1]
+        return WHAT_TO_DO[self.code][1]
 
     def as_dict(self) -> dict:
         return {"code": self.code, "message": self.message, "todo": self.todo}
@@ -64,7 +64,7 @@ class SessionFault(BtfrigError):
     """Raised inside the engine to stop the current step; the engine turns it into a pause."""
 
     def __init__(self, code: str, message: str) -> None:
-        if code not in TODO:
+        if code not in WHAT_TO_DO:
             raise ValueError(f"unknown fault code {code!r}")
         super().__init__(message)
         self.fault = Fault(code, message)
