@@ -63,3 +63,23 @@ def test_firmware_and_twin_answer_alike(script: Path, firmware_elf: Path) -> Non
 
 def test_every_script_has_hand_checked_lines() -> None:
     assert {s.stem for s in SCRIPTS} == set(EXPECTED)
+
+
+@pytest.mark.parametrize("side", ["twin", pytest.param("firmware", marks=pytest.mark.firmware)])
+def test_a_reply_late_by_the_wall_clock_is_waited_for_on_the_rigs_clock(side: str, request) -> None:
+    """On a loaded machine the simulator may not run at all for a while (here: frozen for
+    1.5 s of wall time). The runner waits on the rig's simulated clock, so a reply that
+    is late only by the wall clock is still this line's, not `<no reply>` (and then the
+    next line's), as wall-clock waits made scripts fail on the ELF under load."""
+    board = TwinRig() if side == "twin" else SimavrRig(request.getfixturevalue("firmware_elf"))
+    with board:
+        runner = Runner(board, reply_timeout_s=0.5)
+        try:
+            board.freeze(1.5)
+            runner.run_line("M115")
+            runner.run_line("M105")
+        finally:
+            runner.close()
+    m115, m105 = runner.transcript
+    assert m115.replies[0].startswith("FIRMWARE_NAME:btfrig") and m115.replies[-1] == "ok"
+    assert m105.replies == ["ok T:0"]

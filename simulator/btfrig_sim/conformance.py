@@ -22,6 +22,13 @@ Script format: one command per line, sent as written (no line number). Directive
     ;@ motors                      record the physical motor positions
 
 A `;` comment without `@` is ignored.
+
+Every wait is on the rig's own clock (`sync()` gives its simulated time): a reply is
+given up on once the simulated rig has run `;@ timeout` seconds without one, a
+`silent` line once it has run `silent_wait_s`. On a loaded machine the firmware in
+simavr runs slower than the wall clock, and a wall-clock wait would take a reply that
+is merely late for none, then give it to the next line. A wall-clock cap
+(`wall_cap_s`) still ends the wait should the simulator stop altogether.
 """
 
 from __future__ import annotations
@@ -40,6 +47,7 @@ class Rig(Protocol):
     path: str
 
     def control(self, command: str) -> object: ...
+    def sync(self) -> float: ...
     def shutters(self) -> int: ...
     def motor_steps(self) -> dict[str, int]: ...
 
@@ -68,17 +76,18 @@ class RawPort:
             data = data[n:]
 
     def readline(self, timeout_s: float) -> str | None:
+        """The next line, or None after timeout_s of wall time (0: only what has arrived)."""
         deadline = time.monotonic() + timeout_s
         while b"\n" not in self._buf:
             left = deadline - time.monotonic()
-            if left <= 0:
-                return None
-            r, _, _ = select.select([self.fd], [], [], left)
+            r, _, _ = select.select([self.fd], [], [], max(left, 0.0))
             if r:
                 try:
                     self._buf += os.read(self.fd, 4096)
                 except BlockingIOError:
                     pass
+            elif left <= 0:
+                return None
         line, self._buf = self._buf.split(b"\n", 1)
         return line.decode("latin-1").rstrip("\r")
 
@@ -94,19 +103,38 @@ def _with_checksum(text: str, *, wrong: bool = False) -> str:
 class Runner:
     """Feeds a script to a rig over its pty and keeps the transcript."""
 
-    def __init__(self, rig: Rig, *, reply_timeout_s: float = 20.0, silent_wait_s: float = 0.3) -> None:
+    def __init__(self, rig: Rig, *, reply_timeout_s: float = 20.0, silent_wait_s: float = 0.3,
+                 banner_wait_s: float = 0.5, wall_cap_s: float = 600.0) -> None:
         self.rig = rig
-        self.silent_wait_s = silent_wait_s
+        self.silent_wait_s = silent_wait_s  # these three in the rig's simulated seconds
+        self.banner_wait_s = banner_wait_s
         self.timeout = reply_timeout_s
+        self.wall_cap_s = wall_cap_s
         self.port = RawPort(rig.path)  # opening the port resets the board
         self.transcript: list[Step] = []
         self._burst: list[str] | None = None
         self.banner = self._read_banner()
 
+    def _readline(self, sim_s: float) -> str | None:
+        """The next line, or None once the rig's clock has run sim_s simulated seconds
+        with none. The rig answers sync() only after its output up to then has left, so
+        one last look after the deadline sees every line it printed in time."""
+        line = self.port.readline(0.0)
+        if line is not None:
+            return line
+        start = self.rig.sync()
+        wall_end = time.monotonic() + self.wall_cap_s
+        while True:
+            line = self.port.readline(0.05)
+            if line is not None:
+                return line
+            if self.rig.sync() - start >= sim_s or time.monotonic() > wall_end:
+                return self.port.readline(0.0)
+
     def _read_banner(self) -> list[str]:
         lines: list[str] = []
         while True:
-            line = self.port.readline(self.timeout if not lines else 0.5)
+            line = self._readline(self.timeout if not lines else self.banner_wait_s)
             if line is None:
                 return lines
             lines.append(line)
@@ -120,7 +148,7 @@ class Runner:
         step = Step(text)
         self.port.write(text + "\n")
         while oks:
-            line = self.port.readline(self.timeout)
+            line = self._readline(self.timeout)
             if line is None:
                 step.replies.append("<no reply>")
                 break
@@ -162,7 +190,7 @@ class Runner:
         elif word == "silent":
             self.port.write(rest + "\n")
             extra = []
-            while (line := self.port.readline(self.silent_wait_s)) is not None:
+            while (line := self._readline(self.silent_wait_s)) is not None:
                 extra.append(line)
             self.transcript.append(Step(f";@ silent {rest}", extra))
         elif word == "fault":

@@ -9,6 +9,8 @@ background thread. Faults and resets go to the harness's stdin as control comman
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import tempfile
 import threading
@@ -136,6 +138,15 @@ class SimavrRig:
 
     def reset(self) -> None:
         self.control("reset")
+
+    def freeze(self, wall_s: float) -> None:
+        """From the moment this returns, the harness runs nothing (no simulated time passes,
+        nothing is read or answered) for `wall_s` of wall-clock time: what a machine too
+        loaded to schedule it does (SIGSTOP, then SIGCONT from a timer)."""
+        os.kill(self._proc.pid, signal.SIGSTOP)
+        timer = threading.Timer(wall_s, os.kill, (self._proc.pid, signal.SIGCONT))
+        timer.daemon = True
+        timer.start()
 
     def stall(self, axis: str, fraction: float) -> None:
         self.control(f"stall {axis} {fraction}")

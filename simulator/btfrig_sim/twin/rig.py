@@ -7,6 +7,8 @@ one side runs on the other unchanged.
 
 from __future__ import annotations
 
+import threading
+import time
 from pathlib import Path
 from typing import Callable
 
@@ -62,6 +64,19 @@ class TwinRig:
 
     def reset(self) -> None:
         self._pty.control(lambda fw: fw.reset("external"))
+
+    def freeze(self, wall_s: float) -> None:
+        """From the moment this returns, the twin reads nothing and answers nothing for
+        `wall_s` of wall-clock time, as the firmware in a simavr starved of CPU on a
+        loaded machine (what the host's silence resends are for)."""
+        lock = self._pty.lock
+        lock.acquire()  # the twin runs only under this lock
+
+        def thaw() -> None:
+            time.sleep(wall_s)
+            lock.release()
+
+        threading.Thread(target=thaw, name="twin-thaw", daemon=True).start()
 
     def stall(self, axis: str, fraction: float) -> None:
         self._pty.control(lambda fw: fw.set_stall(axis, fraction))
