@@ -226,6 +226,10 @@ class RigClient:
                                 f"expected {want}): a shot the host did not ask for; stopping")
         raise LinkError(f"the shutter did not fire after {self.retries + 1} tries (counter {got}, expected {want})")
 
+    def dwell(self, ms: int) -> None:
+        """Holds the board for `ms` (G4): after a shot, until the exposure is over."""
+        self._send(f"G4 P{int(ms)}")
+
     def light(self, on: bool) -> None:
         want = "echo:Light: on" if on else "echo:Light: off"
         for _ in range(self.retries + 1):

@@ -72,12 +72,21 @@ def geometry_from_frames(charuco_paths, holder_home_path, rig, *, spec: CharucoB
     return cal
 
 
-def dark_from_frames(paths, *, exposure_s: float | None = None):
-    """A master dark from lens-capped frames of one exposure."""
+def dark_from_frames(paths, *, exposure_s: float | None = None, max_lit_fraction: float = 0.01):
+    """A master dark from lens-capped frames of one exposure. Refused when light reached
+    the sensor: the master's 99th percentile above `max_lit_fraction` of full scale (a
+    lit scene fills far more than 1 % of the frame; dark current and hot pixels do not)."""
     paths = list(paths)
     if not paths:
         raise CalibrationRefused("dark: no dark frames")
-    return master_dark([read_mosaic(p).data for p in paths], exposure_s=_exposure(paths[0], exposure_s))
+    mosaics = [read_mosaic(p) for p in paths]
+    dark = master_dark([m.data for m in mosaics], exposure_s=_exposure(paths[0], exposure_s))
+    p99 = float(np.percentile(dark.data, 99))
+    if p99 > max_lit_fraction * mosaics[0].white_dn:
+        raise CalibrationRefused(f"dark: {paths[0]}: light reaches the sensor (99th percentile {p99:.0f} DN above "
+                                 f"black, {p99 / mosaics[0].white_dn:.1%} of full scale; at most "
+                                 f"{max_lit_fraction:.0%}): is the lens cap on?")
+    return dark
 
 
 def flat_from_frames(white_paths, rig, *, light_alpha_deg: float, albedo: float, exposure_s: float | None = None,

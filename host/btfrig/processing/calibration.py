@@ -82,6 +82,10 @@ def _write_index(d: Path) -> None:
     if "flat" in files:
         f = json.loads((d / "flat.json").read_text())
         quality["flat"] = {"rms_residual": f["flat"]["rms_residual"], "light_intensity": f["light_intensity"]}
+    if "dark" in files:
+        dark = read_master_dark(d / "dark.npz")
+        quality["dark"] = {"frames": dark.frames, "exposure_s": dark.exposure_s,
+                           "median_dn": round(float(np.median(dark.data)), 3), "hot_pixels": int(dark.hot.sum())}
     index = {"format": "btfrig-calibration/1", "name": d.name, "files": files, "quality": quality,
              "sha256": calibration_digest(files)}
     write_atomic(d / "calibration.yaml", yaml.safe_dump(index, sort_keys=False).encode())

@@ -68,15 +68,22 @@ class SimDevice:
     """`btfrig sim serve` in a child process, its camera writing into `frames_dir`."""
 
     def __init__(self, spec: dict, *, rig_file: Path, frames_dir: Path, extra_args: list[str] | None = None,
-                 camera: bool = True) -> None:
+                 camera: bool = True, control: bool = False) -> None:
         self.spec = spec
         self.frames_dir = Path(spec.get("frames") or frames_dir)
         which = ["--firmware", spec["firmware"]] if spec.get("firmware") else ["--twin"]
         # Without a camera (`btfrig rig` by hand) the simulator starts much faster.
         argv = [sys.executable, "-m", "btfrig.cli", "sim", "serve", *which, "--rig", str(rig_file),
-                *(["--camera", str(self.frames_dir)] if camera else []), *(extra_args or [])]
+                *(["--camera", str(self.frames_dir)] if camera else []), *(["--control"] if control else []),
+                *(extra_args or [])]
         self.events: deque[dict] = deque(maxlen=200)
-        self._proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        self._acks: deque[dict] = deque(maxlen=50)
+        self._ack_ready = threading.Condition()
+        self._control_lock = threading.Lock()
+        # With `control`, the simulator's control channel (its stdin) is a pipe of ours:
+        # `control()` switches what its camera renders (a calibration's target).
+        self._proc = subprocess.Popen(argv, stdin=subprocess.PIPE if control else None,
+                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                       preexec_fn=_die_with_parent)
         first = self._proc.stdout.readline().strip()  # type: ignore[union-attr]
         if not first.startswith("serial: "):
@@ -92,9 +99,36 @@ class SimDevice:
         for line in self._proc.stdout:  # type: ignore[union-attr]
             if line.startswith("{"):
                 try:
-                    self.events.append(json.loads(line))
+                    ev = json.loads(line)
                 except ValueError:
-                    pass
+                    continue
+                self.events.append(ev)
+                if ev.get("ev") == "ack":
+                    with self._ack_ready:
+                        self._acks.append(ev)
+                        self._ack_ready.notify_all()
+
+    def control(self, line: str, *, timeout_s: float = 30.0) -> dict:
+        """Sends one control command (docs/simulator.md) and returns its `ack` event;
+        DeviceError when the simulator refuses it or does not answer."""
+        if self._proc.stdin is None:
+            raise DeviceError("this simulator was started without its control channel")
+        command = " ".join(line.split())
+        with self._control_lock:
+            with self._ack_ready:
+                self._acks.clear()
+            try:
+                self._proc.stdin.write(command + "\n")
+                self._proc.stdin.flush()
+            except (BrokenPipeError, ValueError):
+                raise DeviceError(f"the simulator has exited (code {self._proc.poll()})") from None
+            with self._ack_ready:
+                if not self._ack_ready.wait_for(lambda: any(a.get("command") == command for a in self._acks), timeout_s):
+                    raise DeviceError(f"the simulator did not acknowledge {command!r} within {timeout_s:.0f} s")
+                ack = next(a for a in self._acks if a.get("command") == command)
+        if not ack.get("ok"):
+            raise DeviceError(ack.get("error") or f"the simulator refused {command!r}")
+        return ack
 
     def connect(self) -> RigLink:
         if self._proc.poll() is not None:
