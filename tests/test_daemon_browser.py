@@ -71,3 +71,25 @@ def test_start_watch_pause_resume_and_see_a_fault(page) -> None:
     assert pg.locator("#fault-message").inner_text().strip()
     assert "reconnect" in pg.locator("#fault-action").inner_text()
     pg.screenshot(path=str(served.data.parent / "page-fault.png"))
+
+
+def test_a_calibration_prompt_is_confirmed_on_the_page(page) -> None:
+    import httpx
+
+    pg, served = page
+    pg.wait_for_selector("#link-state.online", timeout=60_000)
+    pg.select_option("#calibration-kind", "dark")
+    pg.fill("#calibration-name", "web")
+    pg.click("#btn-calibrate")
+    pg.wait_for_selector("#calibration-state.running", timeout=60_000)
+    pg.wait_for_selector("#prompt:not([hidden])", timeout=120_000)
+    assert "lens cap" in pg.locator("#prompt-message").inner_text()
+    # The technician's hands: on the simulator, the cap goes on by the scene command.
+    httpx.post(f"{served.url}/api/sim/scene", json={"scene": "dark"}, headers={"Authorization": f"Bearer {TOKEN}"},
+               timeout=30).raise_for_status()
+    pg.click("#prompt-confirm")
+    pg.wait_for_selector("#prompt", state="hidden", timeout=60_000)
+    pg.wait_for_selector("#calibration-state.done", timeout=180_000)
+    result = pg.locator("#calibration-result").inner_text()
+    assert "hot_pixels" in result and "frames 4" in result, result
+    assert (served.data / "calibrations" / "web" / "dark.npz").exists()

@@ -45,7 +45,8 @@ MUTATING = [("post", "/api/rig/home", None), ("post", "/api/rig/move", {"degrees
             ("post", "/api/plans", {"scheme": "btf-a"}), ("post", "/api/sessions", {"plan_id": "x"}),
             ("post", "/api/sessions/x/start", None), ("post", "/api/sessions/x/pause", None),
             ("post", "/api/sessions/x/resume", None), ("post", "/api/sessions/x/abort", None),
-            ("post", "/api/prompts/x/confirm", None)]
+            ("post", "/api/prompts/x/confirm", None), ("post", "/api/calibrations", {"kind": "dark"}),
+            ("post", "/api/calibrations/x/abort", None), ("post", "/api/sim/scene", {"scene": "dark"})]
 
 
 @pytest.mark.parametrize("method,path,body", MUTATING)
@@ -58,7 +59,7 @@ def test_no_mutating_call_works_without_the_token(daemon, method: str, path: str
     schema = httpx.get(daemon.url + "/api/openapi.json").json()
     posts = {p for p, ops in schema["paths"].items() if "post" in ops}
     listed = {p.replace("/x/", "/{session_id}/").replace("prompts/{session_id}", "prompts/{prompt_id}")
-              for _, p, _ in MUTATING}
+              .replace("calibrations/{session_id}", "calibrations/{calibration_id}") for _, p, _ in MUTATING}
     assert posts <= listed, posts - listed
 
 

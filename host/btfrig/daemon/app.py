@@ -20,7 +20,7 @@ import btfrig
 from btfrig.errors import BtfrigError, ConfigError
 
 from .auth import TokenGuard
-from .routes import datasets, events, meta, plans, rig, sessions
+from .routes import calibrations, datasets, events, meta, plans, rig, sessions
 from .models import Problem
 from .service import Conflict, Daemon, NotFound
 
@@ -57,6 +57,8 @@ def create_app(daemon: Daemon, token: str) -> FastAPI:
     app.include_router(plans.router(read, write), prefix="/api/plans")
     app.include_router(sessions.router(read, write), prefix="/api/sessions")
     app.include_router(sessions.prompts_router(write), prefix="/api/prompts")
+    app.include_router(calibrations.router(read, write), prefix="/api/calibrations")
+    app.include_router(calibrations.sim_router(write), prefix="/api/sim")
     app.include_router(datasets.router(read), prefix="/api/datasets")
     app.include_router(events.router(read), prefix="/api/events")
 

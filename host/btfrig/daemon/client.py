@@ -98,6 +98,26 @@ class DaemonClient:
     def abort(self, session_id: str) -> dict:
         return self._call("POST", f"/api/sessions/{session_id}/abort")
 
+    # --- calibrations and prompts ---------------------------------------------------------
+    def start_calibration(self, kind: str, *, name: str | None = None, light_deg: float | None = None,
+                          shots: int | None = None) -> dict:
+        body = {"kind": kind} | {k: v for k, v in (("name", name), ("light_deg", light_deg), ("shots", shots))
+                                 if v is not None}
+        return self._call("POST", "/api/calibrations", json=body)
+
+    def calibration(self, calibration_id: str) -> dict:
+        return self._call("GET", f"/api/calibrations/{calibration_id}")
+
+    def abort_calibration(self, calibration_id: str) -> dict:
+        return self._call("POST", f"/api/calibrations/{calibration_id}/abort")
+
+    def confirm(self, prompt_id: str) -> dict:
+        return self._call("POST", f"/api/prompts/{prompt_id}/confirm")
+
+    def sim_scene(self, scene: str) -> dict:
+        """On a simulated rig: what its camera shows (`charuco holder`, `white holder`, `dark`, ...)."""
+        return self._call("POST", "/api/sim/scene", json={"scene": scene})
+
     # --- datasets -------------------------------------------------------------------------
     def datasets(self) -> list[dict]:
         return self._call("GET", "/api/datasets")

@@ -138,6 +138,40 @@ class CurrentSession(BaseModel):
     resumable: list[str] = Field([], description="unfinished datasets in --data that can be resumed")
 
 
+# --- calibrations ----------------------------------------------------------------------
+class CalibrationRequest(Body):
+    kind: Literal["geometry", "colour", "flat", "dark"]
+    name: Name | None = Field(None, description="the calibration's folder inside DATA/calibrations/ (default: the "
+                                                "date); make flat before colour under the same name")
+    light_deg: Annotated[float, Field(ge=0.0, le=180.0, allow_inf_nan=False)] | None = Field(
+        None, description="light-arm angle for the targets (default: the arm's lowest)")
+    shots: Annotated[int, Field(ge=1, le=50)] | None = Field(
+        None, description="board poses (geometry, default 10), white cards (2), charts (1) or darks (4)")
+
+
+class CalibrationState(BaseModel):
+    id: str
+    kind: str
+    state: Literal["running", "done", "refused", "aborted", "failed"]
+    out: str
+    shots: int
+    frames_shot: int
+    prompt: Prompt | None = None
+    figures: dict | None = Field(None, description="the part's quality figures once it is made")
+    refused: str | None = Field(None, description="why the part was not good enough (nothing written)")
+    error: str | None = None
+    file: str | None = None
+
+
+class CurrentCalibration(BaseModel):
+    calibration: CalibrationState | None
+
+
+class SceneRequest(Body):
+    scene: Annotated[str, Field(min_length=1, max_length=200, pattern=r"^[A-Za-z0-9 .=_-]+$",
+                                description="the simulator's scene words, e.g. `charuco holder` or `dark`")]
+
+
 # --- datasets --------------------------------------------------------------------------
 class DatasetInfo(BaseModel):
     id: str

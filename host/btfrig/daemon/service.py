@@ -22,6 +22,7 @@ from btfrig.rig import Rig, load_rig
 from btfrig.session import (Dataset, RunEngine, SessionOptions, WatchedFolder, device_spec, read_journal)
 from btfrig.session.device import PortDevice, SimDevice
 
+from .calibrations import Calibrations
 from .event_hub import EventHub
 from .plans import PlanStore, plan_captures
 from .prompts import PromptBoard
@@ -70,6 +71,8 @@ class Daemon:
         self._current: int | None = None
         self._light: bool | None = None
         self._pose: dict | None = None  # last verified counts by joint id, from the session's events
+        self.calibrations = Calibrations(data_dir=self.data_dir, rig=self.rig, hub=self.hub, prompts=self.prompts,
+                                         take_board=self._lend_board, give_back=lambda: None)
 
     # ------------------------------------------------------------------ lifetime
     def open(self) -> None:
@@ -83,6 +86,9 @@ class Daemon:
         if engine is not None and engine.state in RUNNING_STATES:
             engine.suspend()
             engine.wait(timeout=120)
+        if self.calibrations.running():
+            self.calibrations.abort(self.calibrations.running())
+            self.calibrations.wait(timeout_s=120)
         with self._lock:
             self._close_link()
         if self._device is not None:
@@ -90,7 +96,9 @@ class Daemon:
 
     def _new_device(self) -> PortDevice | SimDevice:
         if self.spec["kind"] == "sim":
-            return SimDevice(self.spec, rig_file=self.rig_path, frames_dir=Path(self.spec["frames"]))
+            # With its control channel, so the page or a test can put a calibration target
+            # in front of the simulated camera (`POST /api/sim/scene`).
+            return SimDevice(self.spec, rig_file=self.rig_path, frames_dir=Path(self.spec["frames"]), control=True)
         return PortDevice(self.spec)
 
     def _connect(self):
@@ -113,6 +121,8 @@ class Daemon:
         """The daemon's own link, opened on first use; 409 while a session owns the board."""
         if self.session_running():
             raise Conflict(f"session {self._session_id} is using the rig: pause or abort it first")
+        if self.calibrations.running():
+            raise Conflict(f"calibration {self.calibrations.running()} is using the rig: finish or abort it first")
         if self._link is None:
             if self._device is None:
                 raise Conflict("the daemon has no device open")
@@ -190,6 +200,30 @@ class Daemon:
         self.hub.publish({"type": "rig_light", "on": on})
         return {"ok": True, "detail": f"light {'on' if on else 'off'}"}
 
+    # ------------------------------------------------------------------ calibrations
+    def _lend_board(self):
+        """The board for a calibration: (connect, camera folder); 409 while a session runs."""
+        with self._lock:
+            if self.session_running():
+                raise Conflict(f"session {self._session_id} is using the rig: a calibration waits for it to end")
+            if self._device is None:
+                raise Conflict("the daemon has no device open")
+            self._close_link()
+            return self._connect, self._device.frames_dir
+
+    def sim_scene(self, scene: str) -> dict:
+        """What the simulated camera shows (the simulator's `scene` control command)."""
+        from btfrig.session.device import DeviceError
+
+        if not isinstance(self._device, SimDevice):
+            raise Conflict(f"the device is {self.device_name}, not a simulator: place the target by hand")
+        try:
+            ack = self._device.control(f"scene {scene}")
+        except DeviceError as exc:
+            raise BadField("scene", str(exc)) from None
+        self.hub.publish({"type": "sim_scene", "scene": ack.get("scene")})
+        return {"ok": True, "detail": f"scene {' '.join(scene.split())}"}
+
     # ------------------------------------------------------------------ sessions
     def session_running(self) -> bool:
         engine = self._engine
@@ -240,6 +274,8 @@ class Daemon:
         with self._lock:
             if self.session_running():
                 raise Conflict(f"session {self._session_id} is running: one session at a time")
+            if self.calibrations.running():
+                raise Conflict(f"calibration {self.calibrations.running()} is using the rig: finish or abort it first")
             dataset = self._dataset(session_id)
             if dataset.journal_path.exists():
                 dataset = Dataset.open(dataset.root)

@@ -3,7 +3,7 @@
 "use strict";
 
 const $ = (id) => document.getElementById(id);
-const state = { session: null, token: "", refreshQueued: false, lastFrame: null };
+const state = { session: null, calibration: null, token: "", refreshQueued: false, lastFrame: null };
 
 // The daemon prints a URL with the token in its fragment (#token=...); keep it locally
 // and take it out of the address bar.
@@ -115,9 +115,6 @@ function renderSession(s) {
     $("fault-message").textContent = fault.message;
     $("fault-action").textContent = fault.action || "";
   }
-  const prompt = s && s.prompt;
-  $("prompt").hidden = !prompt;
-  if (prompt) { $("prompt-message").textContent = prompt.message; $("prompt-confirm").dataset.id = prompt.id; }
   const caps = s && s.captures ? s.captures : [];
   drawHemisphere($("hemi-light"), directionPoints(caps, "light"));
   drawHemisphere($("hemi-view"), directionPoints(caps, "view"));
@@ -127,6 +124,28 @@ function renderSession(s) {
     $("thumb").alt = s.last_frame;
     $("thumb-name").textContent = s.last_frame;
   }
+}
+
+// One prompt box for whoever asks: the session, or a calibration.
+function renderPrompt() {
+  const prompt = (state.session && state.session.prompt) || (state.calibration && state.calibration.prompt);
+  $("prompt").hidden = !prompt;
+  if (prompt) { $("prompt-message").textContent = prompt.message; $("prompt-confirm").dataset.id = prompt.id; }
+}
+
+function renderCalibration(c) {
+  state.calibration = c;
+  const pill = $("calibration-state");
+  pill.textContent = c ? c.state : "idle"; pill.className = "pill " + (c ? c.state : "idle");
+  $("calibration-id").textContent = c ? `${c.id} · ${c.kind}` : "none";
+  $("calibration-info").textContent = c ? `${c.frames_shot} of ${c.shots} frames` : "";
+  let result = "";
+  if (c && c.refused) result = "refused: " + c.refused;
+  else if (c && c.error) result = c.error;
+  else if (c && c.figures) result = Object.entries(c.figures).filter(([, v]) => !Array.isArray(v) || v.length <= 3)
+    .map(([k, v]) => `${k} ${Array.isArray(v) ? v.map((x) => +x.toFixed(3)).join(" ") : +(+v).toFixed(4)}`).join(", ");
+  $("calibration-result").textContent = result;
+  $("btn-calibration-abort").disabled = !(c && c.state === "running");
 }
 
 function renderRig(rig) {
@@ -151,6 +170,8 @@ async function refresh() {
     const cur = await api("GET", "/api/sessions/current");
     renderSession(cur.session);
   } catch (e) { say(e.message); }
+  try { renderCalibration((await api("GET", "/api/calibrations/current")).calibration); } catch (e) { say(e.message); }
+  renderPrompt();
   try { renderRig(await api("GET", "/api/rig")); } catch (e) { /* rig busy or offline */ }
 }
 
@@ -172,6 +193,20 @@ $("btn-resume").addEventListener("click", () => control("resume"));
 $("btn-abort").addEventListener("click", () => { if (confirm("Abort this session?")) control("abort"); });
 $("prompt-confirm").addEventListener("click", async (ev) => {
   try { await api("POST", `/api/prompts/${ev.target.dataset.id}/confirm`); } catch (e) { say(e.message); }
+  queueRefresh();
+});
+$("new-calibration").addEventListener("submit", async (ev) => {
+  ev.preventDefault();
+  const body = { kind: $("calibration-kind").value };
+  if ($("calibration-name").value.trim()) body.name = $("calibration-name").value.trim();
+  try { const c = await api("POST", "/api/calibrations", body); say(`calibration ${c.id} (${c.kind}) started`); }
+  catch (e) { say(e.message); }
+  queueRefresh();
+});
+$("btn-calibration-abort").addEventListener("click", async () => {
+  if (!state.calibration || !confirm("Abort this calibration?")) return;
+  try { await api("POST", `/api/calibrations/${encodeURIComponent(state.calibration.id)}/abort`); }
+  catch (e) { say(e.message); }
   queueRefresh();
 });
 $("new-session").addEventListener("submit", async (ev) => {
