@@ -54,6 +54,10 @@ from .manifest import write_manifest
 STATES = ("ready", "running", "pausing", "paused", "complete", "suspended", "aborted", "failed")
 
 
+# The dwell the runner sends while it waits long for the camera (see _ping_while_waiting).
+WAIT_DWELL_MS = 250
+
+
 @dataclass
 class SessionOptions:
     """How a session runs (all have defaults; the journal records them per run)."""
@@ -656,13 +660,16 @@ class RunEngine:
 
     def _ping_while_waiting(self) -> None:
         """Waiting long for the camera, the runner checks now and then that the board is
-        still there (M105, which moves nothing and takes no time on the rig's clock), so
-        a lost board is found while waiting, not after."""
+        still there, so a lost board is found while waiting, not after. The check is a
+        short dwell: on the rig it costs nothing (the host waits anyway), and a simulator
+        whose idle clock is stopped (`--speed 0`) lets the camera's card write run on,
+        so the last shot's frame still arrives (with M105, which takes no rig time, it
+        never did)."""
         now = time.monotonic()
         if self._link is None or now - max(self._last_arrival, self._last_ping) < 1.0:
             return
         self._last_ping = now
-        self._send("M105")
+        self._send(f"G4 P{WAIT_DWELL_MS}")
 
     def _match(self, item: FrameCheck | BaseException) -> None:
         if isinstance(item, BaseException):
