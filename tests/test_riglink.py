@@ -13,6 +13,7 @@ import pytest
 from btfrig.link.line_protocol import FirmwareError, LinkError, LinkTimeout, numbered, parse_counts
 from btfrig.link.riglink import RigLink
 from btfrig_sim.ptywatch import OpenWatcher
+from btfrig_sim.simavr import SimavrRig
 from btfrig_sim.twin import FirmwareTwin
 from btfrig_sim.twin.rig import TwinRig
 from btfrig_sim.twin.transport import TwinPort
@@ -231,3 +232,44 @@ def test_a_late_answer_to_an_older_copy_is_not_taken_for_this_line() -> None:
         assert link.counts() == {"S1": 7, "S2": 0}
     assert board.received[-1] == "N2 M114*37"  # nothing resent from line 1
     board.close()
+
+
+class _FreezeOnSend(list):
+    """A link trace that freezes the board (it neither reads nor answers) for wall_s just
+    before the host writes its first line starting with `prefix`: a firmware in a simavr
+    starved of CPU. The trace records a line before the link writes it."""
+
+    def __init__(self, board, prefix: str, wall_s: float) -> None:
+        super().__init__()
+        self.board, self.prefix, self.wall_s, self.fired = board, prefix, wall_s, False
+
+    def append(self, item: str) -> None:
+        super().append(item)
+        if not self.fired and item.startswith("> " + self.prefix):
+            self.fired = True
+            self.board.freeze(self.wall_s)
+
+
+
+@pytest.mark.parametrize("side", ["twin", pytest.param("firmware", marks=pytest.mark.firmware)])
+def test_copies_of_m110_sent_after_a_silence_do_not_shift_the_replies(side: str, request) -> None:
+    """A board slow to answer `N0 M110 N0` (the firmware in a loaded simavr, just after
+    its reset) gets copies of it after each silence. Each copy used to run again and
+    answer a plain `ok`, which the host took for its next line's: every later reply then
+    belonged to the line before (on the firmware: M115 answered by a bare ok, M114 by
+    M115's report). The copies are duplicates now, answered `ok duplicate N0`."""
+    board = TwinRig() if side == "twin" else SimavrRig(request.getfixturevalue("firmware_elf"))
+    with board:
+        link = RigLink(board.path, resend_after_s=0.2)
+        link.trace = _FreezeOnSend(board, "N0 M110 N0", 0.9)
+        with link:
+            assert link.stats["silence_resends"] >= 2  # the copies did go out
+            m115 = link.send("M115").lines  # on the old firmware: a copy's bare ok, no lines
+            assert m115 and m115[0].startswith("FIRMWARE_NAME:btfrig"), m115
+            assert set(link.counts()) == {"S1", "S2", "S3", "S4"}
+            assert link.send("M503").lines[-1].startswith("echo:; rig ")
+            assert link.send("M105").ok == "ok T:0"
+        # Every copy was answered as a duplicate (drained between commands, or passed
+        # over while the next line was in flight); no bare ok came that nobody asked for.
+        assert "ok" not in link.unsolicited
+        assert link.unsolicited.count("ok duplicate N0") + link.stats["stale"] >= link.stats["silence_resends"]

@@ -97,6 +97,31 @@ TEST_CASE("M110 sets the line number whatever the last one was") {
     CHECK(frame(with_checksum("N5 M1100") + "\n", &st).status == LineStatus::kBadLineNumber);
 }
 
+TEST_CASE("a copy of the numbered M110 just taken is a duplicate, not a second plain ok") {
+    // A host that resends N0 M110 N0 after a silence (a slow board at boot) must not get
+    // two plain oks: it would take the second for its next line's and every later reply
+    // would belong to the line before.
+    LineState st;
+    st.last_n = 41;
+    CHECK(frame("N0 M110 N0*125\n", &st).status == LineStatus::kCommand);
+    CHECK(frame("N0 M110 N0*125\n", &st).status == LineStatus::kDuplicate);
+    CHECK(frame("N0 M110 N0*125\n", &st).status == LineStatus::kDuplicate);
+    CHECK(st.last_n == 0);
+    CHECK(frame(with_checksum("N1 M114") + "\n", &st).status == LineStatus::kCommand);
+    // Once another line is taken, an M110 renumbers again, the same text included.
+    CHECK(frame("N0 M110 N0*125\n", &st).status == LineStatus::kCommand);
+    CHECK(st.last_n == 0);
+    // Another M110 (other number or text) is no copy: it runs.
+    CHECK(frame(with_checksum("N0 M110 N5") + "\n", &st).status == LineStatus::kCommand);
+    CHECK(st.last_n == 5);
+    CHECK(frame(with_checksum("N6 G1 X1") + "\n", &st).status == LineStatus::kCommand);
+    CHECK(frame(with_checksum("N6 M110 N6") + "\n", &st).status == LineStatus::kCommand);
+    CHECK(frame(with_checksum("N6 M110 N6") + "\n", &st).status == LineStatus::kDuplicate);
+    // A bare M110 with a number starts afresh: no numbered line before it is a copy.
+    CHECK(frame("M110 N6\n", &st).status == LineStatus::kCommand);
+    CHECK(frame(with_checksum("N6 M110 N6") + "\n", &st).status == LineStatus::kCommand);
+}
+
 TEST_CASE("a line over 96 characters is reported and dropped whole") {
     LineState st;
     CHECK(frame(std::string(96, 'G') + "\n", &st).status == LineStatus::kCommand);

@@ -70,6 +70,9 @@ static char* strip_parens(char* s) {
     return s;
 }
 
+// recent_mask's bit for "the last accepted line was a numbered M110".
+constexpr uint8_t kM110Mark = 0x10;
+
 // True if the command is M110 (not M1100): M110 sets the line number.
 static bool is_m110(const char* cmd) {
     return cmd[0] == 'M' && cmd[1] == '1' && cmd[2] == '1' && cmd[3] == '0' && !is_digit(cmd[4]);
@@ -114,10 +117,18 @@ LineStatus frame_line(char* line, bool too_long, LineState* state, const char** 
         while (is_space(*first)) ++first;
         *star = 0;
         if (is_m110(first)) {
+            // A copy of the M110 just taken (a host resending it after a silence) would
+            // answer a plain ok the host takes for its next line's: answer it as the
+            // duplicate it is. Nothing but another line can come between, as the host
+            // sends its next line only after this one's ok.
+            if ((state->recent_mask & kM110Mark) && state->m110_n == n && state->m110_sum == cs)
+                return LineStatus::kDuplicate;
+            state->m110_n = n;
+            state->m110_sum = static_cast<uint8_t>(cs);
             char* cmd = strip_parens(rest);
             m110_number(cmd, &n);
             state->last_n = n;
-            state->recent_mask = 0;
+            state->recent_mask = kM110Mark;
             *command = cmd;
             return LineStatus::kCommand;
         }
@@ -127,7 +138,7 @@ LineStatus frame_line(char* line, bool too_long, LineState* state, const char** 
         if (behind == UINT32_MAX && state->last_n != INT32_MAX) {
             state->last_n = n;
             state->recent_sum[slot] = static_cast<uint8_t>(cs);
-            state->recent_mask |= static_cast<uint8_t>(1 << slot);
+            state->recent_mask = static_cast<uint8_t>((state->recent_mask & 0x0F) | (1 << slot));
             *command = strip_parens(rest);  // may be empty: a numbered line always gets its ok
             return LineStatus::kCommand;
         }

@@ -43,6 +43,10 @@ struct LineState {
     // slots hold one: a line that comes again, same number and checksum, is a duplicate.
     uint8_t recent_sum[4] = {};
     uint8_t recent_mask = 0;
+    // The last accepted line was a numbered M110 (bit 0x10 of recent_mask; its number
+    // and checksum below): a copy of it that comes again is a duplicate, not run again.
+    int32_t m110_n = 0;
+    uint8_t m110_sum = 0;
 };
 
 // Frames one line from LineReader (modified in place). On kCommand, *command points
@@ -51,6 +55,8 @@ struct LineState {
 // checked first (nothing in a damaged line can be trusted, its number included), then
 // its number: last + 1 is accepted; one of the last four accepted lines, with the same
 // checksum, is kDuplicate; anything else, a malformed number included, kBadLineNumber.
+// A numbered M110 is accepted at any number, except a copy of the M110 accepted last
+// (same number and checksum, nothing accepted since): that is kDuplicate too.
 LineStatus frame_line(char* line, bool too_long, LineState* state, const char** command);
 
 // XOR of the bytes in [begin, end): the checksum hosts append after '*'.

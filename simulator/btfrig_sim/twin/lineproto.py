@@ -117,6 +117,9 @@ class LineState:
     last_n: int = 0
     # The checksums of the last four accepted numbered lines, by n & 3 (cleared by M110).
     recent: dict[int, int] = field(default_factory=dict)
+    # (number, checksum) of the last accepted line if it was a numbered M110: a copy of
+    # it is a duplicate, not run again (its plain ok would pass for the next line's).
+    m110: tuple[int, int] | None = None
 
 
 def frame_line(line: str, too_long: bool, state: LineState) -> tuple[LineStatus, str]:
@@ -143,6 +146,9 @@ def frame_line(line: str, too_long: bool, state: LineState) -> tuple[LineStatus,
         n, q = number
         # M110 is recognised by the first word after the number, comments and all.
         if _is_m110(line[q:star].lstrip(" \t")):
+            if state.m110 == (n, cs):
+                return LineStatus.DUPLICATE, ""
+            state.m110 = (n, cs)
             cmd = _strip_parens(line[q:star])
             m = _m110_number(cmd)
             state.last_n = n if m is None else m
@@ -152,6 +158,7 @@ def frame_line(line: str, too_long: bool, state: LineState) -> tuple[LineStatus,
         if behind == -1:
             state.last_n = n
             state.recent[n & 3] = cs
+            state.m110 = None
             # A numbered line always gets its ok, even with nothing in it.
             return LineStatus.COMMAND, _strip_parens(line[q:star])
         if 0 <= behind < 4 and state.recent.get(n & 3) == cs:
@@ -169,4 +176,5 @@ def frame_line(line: str, too_long: bool, state: LineState) -> tuple[LineStatus,
         if m is not None:
             state.last_n = m
             state.recent.clear()
+            state.m110 = None
     return LineStatus.COMMAND, cmd
