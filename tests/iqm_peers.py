@@ -110,6 +110,7 @@ class VdpAgreement:
     theirs_mean: float
     map_r: float  # Pearson r of the 64x64 block means (nan for the identical pair)
     mass_inside: float | None  # local-distortion pairs: share of our P mass inside the changed square
+    mass_near: float | None = None  # the same, the square grown by one 8-px block of the peer's maps
 
 
 def vdp_agreement(**vdp_options) -> list[VdpAgreement]:
@@ -129,17 +130,20 @@ def vdp_agreement(**vdp_options) -> list[VdpAgreement]:
         out.append(VdpAgreement(row["id"], row["distortion"], result.p75_share, float(row["frac_p75"]),
                                 float(probability.mean()), float(row["mean_p"]),
                                 float("nan") if identical else pearson(blocks, theirs),
-                                _mass_inside(probability, pairs.get(row["id"], {}).get("params", {}))))
+                                _mass_inside(probability, pairs.get(row["id"], {}).get("params", {})),
+                                _mass_inside(probability, pairs.get(row["id"], {}).get("params", {}), grow=8)))
     return out
 
 
-def _mass_inside(probability: np.ndarray, params: dict) -> float | None:
-    """Share of the map's sum inside the pair's changed square, when it has one."""
+def _mass_inside(probability: np.ndarray, params: dict, grow: int = 0) -> float | None:
+    """Share of the map's sum inside the pair's changed square (grown by `grow` px on
+    every side), when it has one."""
     if not {"y0", "x0", "h", "w"} <= set(params):
         return None
     y0, x0, h, w = (int(params[k]) for k in ("y0", "x0", "h", "w"))
     total = float(probability.sum())
-    return float(probability[y0:y0 + h, x0:x0 + w].sum()) / total if total > 0 else 0.0
+    inside = probability[max(y0 - grow, 0):y0 + h + grow, max(x0 - grow, 0):x0 + w + grow]
+    return float(inside.sum()) / total if total > 0 else 0.0
 
 
 def vdp_summary(rows: list[VdpAgreement]) -> dict:

@@ -45,9 +45,10 @@ def test_probability_rises_with_contrast():
     assert values[0] < 0.15 and values[-1] > 0.95
 
 
-# Multiples of Barten's threshold contrast that each model sees about half the time: the
-# HDR-VDP model (like HDR-VDP-3) is several times less sensitive than Barten's CSF.
-NEAR_THRESHOLD = {"daly": 1.2, "hdrvdp": 8.0}
+# Multiples of Barten's threshold contrast that each model sees about half the time at
+# 4 cycles/degree: the HDR-VDP model (like HDR-VDP-3's detection task) is many times less
+# sensitive than Barten's CSF to a lone Gabor patch.
+NEAR_THRESHOLD = {"daly": 1.2, "hdrvdp": 14.0}
 
 
 @pytest.mark.parametrize("model", ["hdrvdp", "daly"])
@@ -85,7 +86,7 @@ def test_masking_hides_a_signal_on_a_busy_background(model):
     ref_flat, test_flat = gabor_pair(4.0, 1.6 * NEAR_THRESHOLD[model] * threshold, size=256)
     on_flat = vdp(ref_flat, test_flat, viewing=UNIT, model=model).probability_map.max()
     # the same luminance increment added to a high-contrast grating of the same frequency
-    _, masker = gabor_pair(4.0, 40 * threshold, size=256)
+    _, masker = gabor_pair(4.0, max(40.0, 5 * NEAR_THRESHOLD[model]) * threshold, size=256)
     masker_lum = display.luminance(masker, data_range=1.0).astype(np.float64)
     signal = display.luminance(test_flat, data_range=1.0) - BACKGROUND_CD_M2
     masked_test = display.values_for_luminance(masker_lum + signal)

@@ -93,11 +93,12 @@ def tables(vdp_rows, saliency_rows) -> str:
         f"| saliency: first fixation within one cell of the toolbox's | {BEFORE['hits']} of 10 | **{hits} of 10** | "
         "≥ 8 of 10 |",
         "",
-        "| pair | HDR-VDP-3 share P > 0.75 | ours | HDR-VDP-3 mean P | ours | map r | our mass in the square |",
+        "| pair | HDR-VDP-3 share P > 0.75 | ours | HDR-VDP-3 mean P | ours | map r | our mass in the square "
+        "(within 8 px) |",
         "|---|---|---|---|---|---|---|",
     ]
     for row in vdp_rows:
-        inside = "" if row.mass_inside is None else f"{row.mass_inside:.2f}"
+        inside = "" if row.mass_inside is None else f"{row.mass_inside:.2f} ({row.mass_near:.2f})"
         r = "–" if np.isnan(row.map_r) else f"{row.map_r:.2f}"
         lines.append(f"| `{row.id}` | {row.theirs_p75:.3f} | {row.ours_p75:.3f} | {row.theirs_mean:.3f} | "
                      f"{row.ours_mean:.3f} | {r} | {inside} |")

@@ -2,32 +2,30 @@
 
 After Mantiuk, Kim, Rempel and Heidrich (2011), "HDR-VDP-2: a calibrated visual metric
 for visibility and quality predictions in all luminance conditions", and the HDR-VDP-3
-release (task 'detection'). Each stage as the paper describes it, in NumPy and OpenCV:
+release (task 'detection', parameters of its 2020 calibration). Stage by stage:
 
-1. optics: the eye's modulation transfer function, a sum of four exponentials in
-   spatial frequency (intra-ocular scatter, i.e. glare), applied in the Fourier domain;
-2. photoreceptors and luminance masking: the response is the logarithm of the retinal
-   luminance, so a band signal is a local contrast; its sensitivity follows the local
-   adaptation luminance through the CSF (the de Vries-Rose fall in the dark);
-3. local adaptation: the log luminance of the mean of both images blurred with a
-   Gaussian of 0.165 degrees;
-4. bands: a non-oriented high band, four-orientation bands one octave apart and a base
-   band (`bands.py`, a Fourier-domain steerable decomposition); each band is weighted by
-   the CSF at its nominal frequency (half the pixels per degree, halved per band) and at
-   the local adaptation luminance, divided by the optics' MTF there (the neural CSF);
-5. masking: ``D = |dB|^p / sqrt(1 + (k_self m^q + k_xo m_xo^q)^2)`` on bands in
-   threshold units, the masker m the smaller of the two images' band magnitudes pooled
-   over 3x3 samples (phase uncertainty), m_xo the sum over the other orientations;
-6. pooling: ``D^(beta/p)`` of every band brought to full resolution and summed, the
-   per-pixel probability-summation map S; the detection task's spatial total pooling
-   scales it by ``sum(S) / max(S)``, so that its maximum is the whole image's summed
-   visibility, and ``P = 1 - 0.5^S``.
+1. optics: the eye's MTF (`hdrvdp_csf.optical_mtf`) applied in the Fourier domain to
+   the image mirrored at its borders (HDR-VDP pads symmetrically);
+2. photoreceptors: the response t(L), the integral of the joint rod-cone sensitivity
+   over log luminance (`hdrvdp_csf.photoreceptor_response`), scaled by the detection
+   task's base sensitivity correction (the release's 10^-1; fitted here, 0.0789);
+3. local adaptation: each image's log retinal luminance blurred with a Gaussian of
+   0.165 degrees, the two adapted luminances averaged;
+4. bands: HDR-VDP's steerable pyramid of the responses (`spyr.py`: a high band, four
+   oriented levels, a base band whose mean is removed); the neural noise of a band is
+   1 / nCSF at the band's nominal frequency (ppd/2 for the high band, halved per band)
+   and the local adaptation luminance; for the base band, at the frequency where its
+   difference has most energy and the image's log-mean adaptation luminance;
+5. masking: ``D = sign(dB) |dB|^p / sqrt(N^(2p) + (k_self m^q + k_xo m_xo^q)^2)``, the
+   masker m the smaller of the two images' band magnitudes averaged over 3x3 samples,
+   m_xo the other orientations' maskers summed (no masking across levels);
+6. pooling: each band's ``sign(D) |D|^(beta/p)`` put back together through the
+   pyramid's reconstruction; the absolute value is the per-pixel visibility S, which the
+   detection task's spatial total pooling scales by ``sum(S) / max(S)``; ``P = 1 - 0.5^S``.
 
-The parameters are one set for every image (`HdrVdpParameters`), chosen against
-HDR-VDP-3.0.7's maps on the reference set in tests/data/iqm-peers/ (docs/iqm.md gives the
-agreement). The CSF is Barten's (`csf.py`) rather than HDR-VDP's fitted table, and the
-photoreceptor stage is a logarithm rather than the spectral cone/rod model; the
-sensitivity gain absorbs the difference in scale.
+The parameters are the release's (`HdrVdpParameters`) except where our implementation
+differs and one global factor was fitted (see its docstring; docs/iqm.md gives the fit
+and the agreement with HDR-VDP-3.0.7).
 """
 
 from __future__ import annotations
@@ -39,194 +37,205 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from btfrig.iqm import bands as bank
-from btfrig.iqm.csf import barten_sensitivity
+from btfrig.iqm import spyr
+from btfrig.iqm.hdrvdp_csf import csf_table, neural_csf, optical_mtf, photoreceptor_response
 
-# Eye MTF (Mantiuk et al. 2011, eq. 1): sum of a_k exp(-b_k rho), rho in cycles/degree.
-MTF_A = (0.424839, 0.125435, 0.391422, 0.0583102)
-MTF_B = (0.028, 0.37, 37.0, 360.0)
 LOCAL_ADAPTATION_DEG = 0.165
-LOWEST_BASE_CPD = 0.5  # bands stop when the base band's nominal frequency would fall below this
 LN_HALF = math.log(0.5)
 ADAPTATION_STEP = 4  # local adaptation (a 0.165-degree blur) is computed at 1/4 resolution
-# Float32 rounding of the packed FFTs: a band difference below this share of the band's
-# largest value is numerical noise, not a difference between the images.
-ROUNDING_FLOOR = np.float32(2e-5)
+BORDER_SAMPLES = 2  # mirrored border, in samples of the base band
+# Float32 rounding of the packed FFTs (two of them, the optics' and the bands', with the
+# photoreceptor non-linearity between): a band difference below this share of the band's
+# largest value is numerical noise, not a difference between the images (identical
+# images reach 2e-5; a difference of 1e-4 of a band's peak is far below threshold).
+ROUNDING_FLOOR = np.float32(1e-4)
 
 
 @dataclass(frozen=True)
 class HdrVdpParameters:
     """The model's constants (one set for every image).
 
+    HDR-VDP-3.0's 'detection' values (stored there as log10): p = 2.2,
+    q = 10^0.290256, k_self = 10^1.73128, k_xo = 10^0.816109, beta = 3.5. The one fitted
+    value is the sensitivity: the release's base correction is 10^-1; 0.0789 (-1.103 in
+    log10, 2 dB less sensitive) brings our shares closest to HDR-VDP-3.0.7's on the 38
+    reference pairs (scripts/fit_hdrvdp.py; fitted on either half of the pairs it is
+    0.0766 or 0.0818). It absorbs what differs in our implementation: a Fourier-domain
+    pyramid with ideal raised-cosine profiles instead of the release's 9- and 17-tap
+    spatial filters, the joint rod-cone response instead of separate cone and rod
+    responses, and borders mirrored once around a padded frame.
+
     Attributes
     ----------
     sensitivity : float
-        Gain on the CSF-weighted band contrasts (the base-sensitivity correction).
+        Gain on the photoreceptor response (the base sensitivity correction).
     mask_p, mask_q : float
-        Exponents of the excitation and of the masker (HDR-VDP-3: about 2.2 and 1.95).
+        Exponents of the excitation and of the masker.
     mask_self, mask_xo : float
         Gains of self-masking (same band and orientation) and cross-orientation masking.
     beta : float
         Slope of the psychometric function; bands are pooled with D^(beta / p).
-    csf_correction_cpd, csf_correction : tuple of float
-        Factors on the CSF at these nominal band frequencies (our Barten CSF is not
-        HDR-VDP's fitted one; the factors were fitted with the other parameters).
     """
 
-    def correction(self, frequency_cpd: float) -> float:
-        """The CSF correction at a band's nominal frequency."""
-        return float(np.interp(math.log2(frequency_cpd), np.log2(self.csf_correction_cpd), self.csf_correction))
-
-    sensitivity: float = 0.0407
+    sensitivity: float = 0.0789
     mask_p: float = 2.2
-    mask_q: float = 1.874
-    mask_self: float = 8.44
-    mask_xo: float = 3.95
+    mask_q: float = 10**0.290256
+    mask_self: float = 10**1.73128
+    mask_xo: float = 10**0.816109
     beta: float = 3.5
-    # A correction of Barten's CSF towards HDR-VDP-3's, per nominal band frequency in
-    # cycles/degree (interpolated in log frequency, held beyond the ends).
-    csf_correction_cpd: tuple[float, ...] = (0.7, 1.4, 2.8, 5.6, 11.2, 22.4)
-    csf_correction: tuple[float, ...] = (0.909, 0.654, 1.064, 1.586, 0.974, 0.931)
 
 
-def optical_mtf(frequency_cpd: np.ndarray) -> np.ndarray:
-    """The eye's MTF at `frequency_cpd` (float32); 1 at zero frequency."""
-    rho = np.asarray(frequency_cpd, np.float32)
-    out = np.zeros(rho.shape, np.float32)
-    for a, b in zip(MTF_A, MTF_B):
-        out += np.float32(a) * np.exp(np.float32(-b) * rho)
-    return out
+def band_levels(ppd: float, shape: tuple[int, int]) -> int:
+    """Oriented levels of the pyramid (HDR-VDP's height): 4 at 44.8 px/degree."""
+    return spyr.pyramid_height(ppd, shape)
 
 
 @functools.lru_cache(maxsize=8)
 def _mtf_grid(height: int, width: int, ppd: float) -> np.ndarray:
     """The eye's MTF on the unshifted DFT grid of a padded image (cached, read-only)."""
-    grid = optical_mtf(bank.spatial_frequency(height, width) * np.float32(ppd))
+    fy = np.fft.fftfreq(height).astype(np.float32)[:, None]
+    fx = np.fft.fftfreq(width).astype(np.float32)[None, :]
+    grid = optical_mtf(np.sqrt(fy * fy + fx * fx) * np.float32(ppd))
     grid.setflags(write=False)
     return grid
 
 
-def band_levels(ppd: float, shape: tuple[int, int]) -> int:
-    """Scales above the base band: as many as the frequency floor and the image size allow."""
-    # the base band (scale `levels`) has nominal frequency ppd / 2**(levels + 1)
-    by_frequency = int(math.floor(math.log2(max(ppd / LOWEST_BASE_CPD, 2.0)))) - 1
-    by_size = int(math.floor(math.log2(max(min(shape) / 8.0, 1.0))))
-    return max(2, min(by_frequency, by_size))
-
-
-def nominal_frequency(scale: int, ppd: float) -> float:
-    """HDR-VDP's nominal band frequency: ppd/2 for the high band, halved per scale."""
-    return ppd / 2.0 ** (scale + 1)
-
-
 @dataclass(frozen=True)
-class ScaleBands:
-    """One scale's band signals of both images (log-luminance contrast) and its CSF weight."""
+class BandSignals:
+    """Both images' pyramid bands (photoreceptor-response units) and each band's nCSF."""
 
-    scale: int
-    step: int
-    frequency: float  # nominal, cycles/degree
-    refs: tuple[np.ndarray, ...]  # one per orientation (one for the high and base bands)
+    bank: tuple  # spyr.PyramidBand per band
+    refs: tuple[np.ndarray, ...]
     tests: tuple[np.ndarray, ...]
-    weight: np.ndarray  # CSF(nominal frequency, local adaptation) / MTF(nominal frequency)
+    csf: tuple  # per band: nCSF map at the band's sampling, or one number (base band)
+    border: int
+    shape: tuple[int, int]  # the padded image's
 
 
-def band_signals(ref_lum: np.ndarray, test_lum: np.ndarray, *, ppd: float, levels: int,
-                 orientations: int = 4) -> tuple[list[ScaleBands], int]:
-    """Stages 1-4: optics, log response, local adaptation and the CSF-weighted band split.
-
-    Returns the scales' bands (on the padded image) and the padding border in pixels.
-    """
+def band_signals(ref_lum: np.ndarray, test_lum: np.ndarray, *, ppd: float, levels: int) -> BandSignals:
+    """Stages 1-4 on luminance images (cd/m^2): optics, photoreceptors, adaptation, bands."""
     height, width = ref_lum.shape
-    border = bank.band_step(levels)
-    padded = bank.padded_shape(height + 2 * border, width + 2 * border, levels)
+    base_step = 2**levels
+    border = BORDER_SAMPLES * base_step
+    padded = spyr.padded_shape(height + 2 * border, width + 2 * border, levels)
     bottom, right = padded[0] - height - border, padded[1] - width - border
     ref_pad = cv2.copyMakeBorder(ref_lum, border, bottom, border, right, cv2.BORDER_REFLECT)
     test_pad = cv2.copyMakeBorder(test_lum, border, bottom, border, right, cv2.BORDER_REFLECT)
 
-    # 1. optics: both images through one complex DFT, MTF applied, back to luminance
-    spectrum = bank.multiply_real(bank.forward_pair(ref_pad, test_pad), _mtf_grid(*padded, ppd))
+    # 1. optics: both images through one complex DFT, the MTF applied (MTF(0) = 1, so the
+    # reference's mean is taken out and put back: float32 rounding then follows the
+    # image's contrasts rather than its level, and identical images stay identical)
+    level = np.float32(cv2.mean(ref_pad)[0])
+    spectrum = spyr.forward_pair(ref_pad - level, test_pad - level)
+    spectrum = (spectrum.view(np.complex64)[:, :, 0] * _mtf_grid(*padded, ppd)).view(np.float32).reshape(
+        spectrum.shape)
     retina = cv2.dft(spectrum, flags=cv2.DFT_INVERSE | cv2.DFT_SCALE)
-    floor = np.float32(1e-3)
-    retina_ref = np.maximum(retina[:, :, 0], floor)
-    retina_test = np.maximum(retina[:, :, 1], floor)
-    # 3. local adaptation: log of the mean luminance, blurred over 0.165 degrees (at 1/4
-    # resolution: the blur is 7 px wide at 44 px/degree, so nothing is lost)
-    step = min(ADAPTATION_STEP, bank.band_step(levels))
+    retina += level
+    floor = np.float32(1e-5)
+    retina_ref, retina_test = (np.maximum(channel, floor) for channel in cv2.split(retina))
+
+    # 3. local adaptation: each image's log luminance blurred over 0.165 degrees (at 1/4
+    # resolution: the blur is 7 px wide at 44 px/degree), the two averaged
+    step = min(ADAPTATION_STEP, base_step)
     small = (padded[1] // step, padded[0] // step)
-    mean = cv2.resize(cv2.addWeighted(retina_ref, 0.5, retina_test, 0.5, 0.0), small, interpolation=cv2.INTER_AREA)
-    adapt = np.exp(cv2.GaussianBlur(np.log(mean), (0, 0), max(LOCAL_ADAPTATION_DEG * ppd / step, 0.5),
-                                    borderType=cv2.BORDER_REFLECT))
-    # 2. photoreceptors: log response (band signals are local contrasts)
-    log_ref = cv2.log(retina_ref)
-    log_test = cv2.log(retina_test)
+    sigma = max(LOCAL_ADAPTATION_DEG * ppd / step, 0.5)
+    adapted = [np.exp(cv2.GaussianBlur(np.log(cv2.resize(r, small, interpolation=cv2.INTER_AREA)), (0, 0), sigma,
+                                       borderType=cv2.BORDER_REFLECT)) for r in (retina_ref, retina_test)]
+    adapt = cv2.addWeighted(adapted[0], 0.5, adapted[1], 0.5, 0.0)
+    log_adapt = np.log10(adapt)
 
-    log_spectrum = bank.forward_pair(log_ref, log_test)
-    log_spectrum[0, 0] = 0.0  # a uniform change of log luminance is no contrast
-    by_scale: dict[int, list] = {}
-    for band in bank.filter_bank(*padded, levels, orientations):
-        by_scale.setdefault(band.scale, []).append(band)
+    # 2. photoreceptors, then 4. the pyramid (the DC removed: HDR-VDP removes the base
+    # band's mean, which matters for masking); the responses are offset by the
+    # reference's mean first, for the same reason as above
+    ref_response = photoreceptor_response(retina_ref)
+    offset = np.float32(cv2.mean(ref_response)[0])
+    response = spyr.forward_pair(ref_response - offset, photoreceptor_response(retina_test) - offset)
+    response[0, 0] = 0.0
+    bank = spyr.filter_bank(*padded, levels)
+    pairs = spyr.analyse_pair(response, bank)
+    frequencies = spyr.nominal_frequencies(levels, ppd)
+    # per-band neural noise N^(2p) needs nCSF per pixel: looked up on the adaptation map's
+    # grid (1/4 resolution) and brought to each band's sampling
+    csf = []
+    maps: dict[tuple[int, tuple[int, int]], np.ndarray] = {}
+    for band, (ref_band, test_band) in zip(bank, pairs):
+        if band.level == levels:  # base band: its dominant frequency, the log-mean luminance
+            inner = slice(border // base_step, (border + height) // base_step)
+            inner_w = slice(border // base_step, (border + width) // base_step)
+            diff = (test_band - ref_band)[inner, inner_w]
+            power = np.abs(np.fft.fft2(diff))
+            power[0, 0] = 0.0
+            row, col = np.unravel_index(int(np.argmax(power)), power.shape)
+            rho = math.hypot(np.fft.fftfreq(power.shape[0])[row], np.fft.fftfreq(power.shape[1])[col]) * ppd / base_step
+            lum = 10.0 ** float(np.mean(log_adapt[border // step:(border + height) // step,
+                                                  border // step:(border + width) // step]))
+            csf.append(float(neural_csf(rho, lum)))
+            continue
+        key = (band.level, ref_band.shape)
+        if key not in maps:
+            grid, values = csf_table(frequencies[band.level + 1])
+            sensitivity = np.interp(log_adapt, grid, values).astype(np.float32)
+            if sensitivity.shape != ref_band.shape:
+                smaller = ref_band.shape[0] < sensitivity.shape[0]
+                sensitivity = cv2.resize(sensitivity, (ref_band.shape[1], ref_band.shape[0]),
+                                         interpolation=cv2.INTER_AREA if smaller else cv2.INTER_LINEAR)
+            maps[key] = sensitivity
+        csf.append(maps[key])
+    return BandSignals(bank, tuple(r for r, _ in pairs), tuple(t for _, t in pairs), tuple(csf), border, padded)
+
+
+def pooled_bands(signals: BandSignals, height: int, width: int, params: HdrVdpParameters) -> np.ndarray:
+    """Stages 5-6 up to the per-pixel visibility S (float32 (H, W)): masking, then the
+    bands' sign(D) |D|^(beta/p) reconstructed through the pyramid.
+
+    Written as ``|D|^(beta/p) = |dB|^beta (N^(2p) + M^2)^(-beta/(2p))`` with the
+    sensitivity gain g taken out of the powers (dB and the maskers scale with it), which
+    saves two of the six powers per band.
+    """
+    p, q, beta = float(params.mask_p), float(params.mask_q), float(params.beta)
+    g = float(params.sensitivity)
+    bank = signals.bank
+    # maskers: the smaller band magnitude of the two images, averaged over 3x3 samples
+    maskers = [cv2.blur(cv2.min(cv2.absdiff(r, 0.0), cv2.absdiff(t, 0.0)), (3, 3), borderType=cv2.BORDER_REFLECT)
+               for r, t in zip(signals.refs, signals.tests)]
+    by_level: dict[int, np.ndarray] = {}
+    for band, m in zip(bank, maskers):
+        if band.orientation >= 0:
+            by_level[band.level] = m.copy() if band.level not in by_level else by_level[band.level] + m
+    self_gain = np.float32(params.mask_self * g**q)
+    xo_gain = np.float32(params.mask_xo * g**q)
+    noises: dict[int, np.ndarray] = {}  # the orientations of a level share their nCSF map
     out = []
-    for scale, group in by_scale.items():
-        step = group[0].step
-        crop = bank.crop_spectrum(log_spectrum, step)
-        shape = (padded[0] // step, padded[1] // step)
-        frequency = np.float32(nominal_frequency(scale, ppd))
-        weight = (barten_sensitivity(frequency, adapt) / optical_mtf(frequency)).astype(np.float32)
-        if weight.shape != shape:
-            smaller = shape[0] < weight.shape[0]
-            weight = cv2.resize(weight, (shape[1], shape[0]),
-                                interpolation=cv2.INTER_AREA if smaller else cv2.INTER_LINEAR)
-        pairs = [bank.band_pair(crop, band, padded) for band in group]
-        out.append(ScaleBands(scale, step, float(frequency), tuple(r for r, _ in pairs), tuple(t for _, t in pairs),
-                              weight))
-    return out, border
-
-
-def pooled_bands(scales: list[ScaleBands], border: int, height: int, width: int,
-                 params: HdrVdpParameters) -> np.ndarray:
-    """Stages 5-6 up to the per-pixel map S: masking, then D^(beta/p) summed over the bands."""
-    p, q = float(params.mask_p), float(params.mask_q)
-    pool_exponent = float(params.beta / params.mask_p)
-    # maskers: the smaller of the two band magnitudes, over 3x3 samples, to the power q
-    maskers = [[cv2.pow(cv2.blur(cv2.min(np.abs(r), np.abs(t)), (3, 3), borderType=cv2.BORDER_REFLECT), q)
-                for r, t in zip(bands.refs, bands.tests)] for bands in scales]
-    sums = [group[0] if len(group) == 1 else sum(group) for group in maskers]
-    total = np.zeros((height, width), np.float32)
-    for index, bands in enumerate(scales):
-        # In threshold units (divided by the noise N = 1 / (gain * nCSF)):
-        # D = |dB|^p w^p / sqrt(1 + ((k_self m^q + k_xo m_xo^q) w^p)^2), m on the raw band
-        # scale. (Masking across neighbouring scales, HDR-VDP-2's k_xn, did not bring the
-        # maps closer to HDR-VDP-3's on the reference set, so it is left out.)
-        gain = params.sensitivity * params.correction(bands.frequency)
-        weight_p = cv2.pow(bands.weight * np.float32(gain), p)
-        band_sum = np.zeros(bands.weight.shape, np.float32)
-        for r, t, own in zip(bands.refs, bands.tests, maskers[index]):
-            mask = np.float32(params.mask_self) * own
-            if len(maskers[index]) > 1:
-                mask += np.float32(params.mask_xo) * (sums[index] - own)
-            mask *= weight_p
-            floor = float(ROUNDING_FLOOR * max(float(np.abs(r).max()), float(np.abs(t).max())))
-            difference = cv2.threshold(cv2.absdiff(t, r), floor, 0.0, cv2.THRESH_TOZERO)[1]
-            d = cv2.multiply(cv2.pow(difference, p), weight_p)
-            d = cv2.divide(d, cv2.sqrt(cv2.multiply(mask, mask) + np.float32(1.0)))
-            band_sum += cv2.pow(d, pool_exponent)
-        total += _to_image(band_sum, bands.step, border, height, width)
-    return total
+    for i, (band, r, t) in enumerate(zip(bank, signals.refs, signals.tests)):
+        diff = cv2.subtract(t, r)
+        size = cv2.absdiff(diff, 0.0)
+        floor = float(ROUNDING_FLOOR) * max(max(abs(v) for v in cv2.minMaxLoc(x)[:2]) for x in (r, t))
+        size = cv2.threshold(size, floor, 0.0, cv2.THRESH_TOZERO)[1]
+        mask = cv2.pow(maskers[i], q)
+        mask *= self_gain
+        if band.orientation >= 0:
+            other = cv2.threshold(cv2.subtract(by_level[band.level], maskers[i]), 0.0, 0.0, cv2.THRESH_TOZERO)[1]
+            mask += xo_gain * cv2.pow(other, q)
+        csf = signals.csf[i]
+        # the neural noise N = 1 / nCSF, as N^(2p)
+        if np.isscalar(csf):
+            noise = np.float32(csf ** (-2 * p)) if csf > 0 else np.float32(np.inf)
+        else:
+            if id(csf) not in noises:
+                noises[id(csf)] = cv2.pow(cv2.max(csf, 1e-12), -2 * p)
+            noise = noises[id(csf)]
+        denominator = cv2.pow(cv2.multiply(mask, mask) + noise, -beta / (2 * p))
+        d = cv2.multiply(cv2.pow(size, beta), denominator, scale=g**beta)
+        out.append(np.copysign(d, diff))
+    visibility = np.abs(spyr.synthesise(out, signals.shape, max(band.level for band in bank)))
+    border = signals.border
+    return np.ascontiguousarray(visibility[border:border + height, border:border + width])
 
 
 def visibility_map(ref_lum: np.ndarray, test_lum: np.ndarray, *, ppd: float, levels: int,
-                   params: HdrVdpParameters, orientations: int = 4) -> np.ndarray:
-    """Per-pixel probability-summation map S (float32, (H, W)) before spatial pooling."""
-    scales, border = band_signals(ref_lum, test_lum, ppd=ppd, levels=levels, orientations=orientations)
-    return pooled_bands(scales, border, *ref_lum.shape, params)
-
-
-def _to_image(band: np.ndarray, step: int, border: int, height: int, width: int) -> np.ndarray:
-    """A band's map (sampled every `step` pixels of the padded image) at the image's pixels."""
-    if step > 1:
-        band = cv2.resize(band, (band.shape[1] * step, band.shape[0] * step), interpolation=cv2.INTER_LINEAR)
-    return band[border:border + height, border:border + width]
+                   params: HdrVdpParameters) -> np.ndarray:
+    """Per-pixel visibility S (float32, (H, W)) before spatial pooling."""
+    return pooled_bands(band_signals(ref_lum, test_lum, ppd=ppd, levels=levels), *ref_lum.shape, params)
 
 
 def pooled_probability(visibility: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:

@@ -213,7 +213,7 @@ def vdp(
 def visibility_map(ref_lum: np.ndarray, test_lum: np.ndarray, options: VdpOptions) -> np.ndarray:
     """The HDR-VDP model's per-pixel visibility S on luminance images (before pooling)."""
     return hdrvdp.visibility_map(ref_lum, test_lum, ppd=options.ppd, levels=options.levels,
-                                 params=options.hdrvdp_parameters, orientations=options.orientations)
+                                 params=options.hdrvdp_parameters)
 
 
 def prepare(reference, test, *, viewing, levels, orientations, beta, masking_slope, sensitivity_scale,
