@@ -102,3 +102,26 @@ def test_a_missing_board_is_refused_and_q_aborts(tmp_path: Path) -> None:
     assert code == 2 and "aborted at the prompt" in term.text
     code, _, text = run_answering("colour", tmp_path / "empty", [])  # colour before flat: refused before shooting
     assert code == 2 and "calibrate flat" in text
+
+
+def test_a_dark_on_the_real_firmware_in_simavr(tmp_path: Path, firmware_elf: Path) -> None:
+    """The runner's moves, shots and exposure holds as the firmware ELF takes them."""
+    cal = tmp_path / "cal"
+    code, dark, text = run_answering("dark", cal, ["dark"], "--shots", "2", "--firmware", str(firmware_elf))
+    assert code == 0, text[-3000:]
+    assert dark["frames"] == 2 and abs(dark["median_dn"]) < 5
+    assert read_master_dark(cal / "dark.npz").frames == 2
+
+
+def test_bad_calibrate_arguments_are_one_line_errors(tmp_path: Path, capsys) -> None:
+    from btfrig.cli import main
+
+    out = str(tmp_path / "cal")
+    for argv, message in ((["flat", "--device", "/dev/ttyACM9", "--out", out], "--incoming DIR"),
+                          (["flat", "--device", "/dev/ttyACM9", "--incoming", out, "--firmware", "x.elf", "--out", out],
+                           "go with --device sim"),
+                          (["dark", "--device", "sim", "--shots", "0", "--out", out], "--shots must be at least 1"),
+                          (["flat", "--device", "sim", "--light-deg", "175", "--out", out], "outside S4's travel")):
+        assert main(["calibrate", *argv]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and message in err, (argv, err)

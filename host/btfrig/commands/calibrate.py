@@ -100,6 +100,8 @@ def _session(args: argparse.Namespace, rig) -> int:
     check_ready(args.part, args.out)  # before the rig moves: colour needs the flat field
     if args.device != "sim" and (args.firmware or args.sim_option):
         raise BtfrigError("--firmware and --sim-option go with --device sim")
+    if args.device != "sim" and args.incoming is None:
+        raise BtfrigError(f"--device {args.device}: say where the camera's files arrive with --incoming DIR")
     with tempfile.TemporaryDirectory(prefix="btfrig-calibrate-") as tmp:
         spec = device_spec(args.device, firmware=args.firmware,
                            frames=args.incoming if args.device != "sim" else Path(tmp) / "incoming")
