@@ -8,9 +8,10 @@
    the step counts, shoots and stores the checked frame in the dataset (journal,
    manifest, raw/, darks/; docs/sessions.md).
 3. Every stored RAW is decoded with rawpy into a contact sheet.
-4. Processing (docs/processing.md): the simulator's technician shoots the calibration
-   frames (scripts/sim_calibration.py), `btfrig calibrate geometry|flat|colour` makes a
-   calibration of them, `btfrig process` turns the dataset into textures.zarr, `btfrig
+4. Processing (docs/processing.md): `btfrig calibrate geometry|flat|colour --device sim`
+   makes a calibration in short sessions on the simulated rig, its prompts answered by
+   the scripted technician below (a scene command puts each target in front of the
+   camera, then Enter), `btfrig process` turns the dataset into textures.zarr, `btfrig
    export` writes the UBO2003 zip and the .btf.npz into exports/, and
    scripts/processing_accuracy.py compares the textures with the synthetic ground truth.
    A summary JSON is written next to the dataset.
@@ -64,16 +65,24 @@ def contact_sheet(raws: list[Path], out: Path, *, columns: int = 11, thumb: int 
     write_atomic(out, png.tobytes())  # every file the software writes is atomic (docs/architecture.md)
 
 
+# The technician's answers at each calibration's prompts: on the simulator, a scene
+# command places the target (docs/simulator.md), and an empty line confirms.
+TECHNICIAN = {
+    "geometry": ["scene charuco holder", "", "scene sample", ""],
+    "flat": ["scene white holder", ""],
+    "colour": ["scene colorchecker holder", ""],
+}
+
+
 def process(dataset: Path, out: Path) -> dict:
     """Calibrate on the simulator, process the dataset, export it, report its accuracy."""
-    frames, calibration, exports = out / "calibration-frames", out / "calibration", out / "exports"
-    for folder in (calibration, exports):
+    calibration, exports = out / "calibration", out / "exports"
+    for folder in (calibration, exports, out / "calibration-frames"):
         if folder.exists():
             shutil.rmtree(folder)
-    subprocess.run([sys.executable, str(REPO / "scripts" / "sim_calibration.py"), str(frames)], check=True,
-                   stdout=subprocess.DEVNULL)
-    for part in ("geometry", "flat", "colour"):
-        subprocess.run(btfrig("calibrate", part, "--frames", str(frames), "--out", str(calibration)), check=True)
+    for part, answers in TECHNICIAN.items():  # flat before colour: the matrix is relative to the card
+        subprocess.run(btfrig("calibrate", part, "--device", "sim", "--out", str(calibration)),
+                       input="\n".join(answers) + "\n", text=True, check=True)
     subprocess.run(btfrig("process", str(dataset), "--calibration", str(calibration)), check=True)
     exports.mkdir(parents=True)
     ubo = exports / "btf-ubo2003.zip"

@@ -92,7 +92,7 @@ class CalibrationRunner:
         finally:
             self.frames.close()
             link.close()
-        self.prompter.say(f"{self.plan.kind}: {self.plan.shots} frames shot; computing")
+        self.prompter.say(f"{self.plan.kind}: {self.plan.shots} frame{'s' if self.plan.shots != 1 else ''} shot; computing")
         try:
             path, figures = make_part(self.plan.kind, shot, self.out, self.rig, light_deg=self.plan.light_deg,
                                       albedo=self.albedo, home_joint_deg=self._achieved.get("home"),
