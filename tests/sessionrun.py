@@ -136,3 +136,23 @@ def wait_until(pred, timeout_s: float, what: str, poll_s: float = 0.01) -> None:
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
         time.sleep(poll_s)
+
+
+def turntable_deg_from_the_rig(sim: SimServe, rig_path: Path) -> float:
+    """What the operator reads off the turntable's scale: the twin's physical S3 position."""
+    from btfrig.rig import load_rig
+
+    joint = load_rig(rig_path).joints["S3"]
+    start = len(sim.events)
+    sim.control("status")
+    wait_until(lambda: any(e.get("ev") == "ack" and "status" in e for e in sim.events[start:]), 30, "sim status")
+    ack = next(e for e in sim.events[start:] if e.get("ev") == "ack" and "status" in e)
+    return float(ack["status"]["steps"][joint.gcode_axis] / joint.steps_per_degree)
+
+
+def stopped_for_the_turntable(dataset: Path) -> bool:
+    from btfrig.session import read_journal
+
+    records = read_journal(dataset / "journal.jsonl").records
+    last_start = max(i for i, r in enumerate(records) if r["type"] == "start")
+    return any(r["type"] == "fault" and r["code"] == "turntable_unknown" for r in records[last_start:])

@@ -26,6 +26,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=None, help="local process pool size (default: CPU count)")
     p.add_argument("--size", type=int, default=1024, help="normtexture side in texels (default 1024)")
     p.add_argument("--follow", action="store_true", help="keep processing while the session captures, until it stops")
+    p.add_argument("--feed", action="store_true",
+                   help="(for `btfrig session run --process`) look again at each line on stdin, end at its EOF; "
+                        "print the calibration as a JSON line first")
     p.add_argument("--json", action="store_true", help="print a JSON summary instead of a progress bar")
     p.set_defaults(func=run)
 
@@ -47,15 +50,39 @@ def progress_bar(enabled: bool, label: str):
     return update, bar
 
 
+def _stdin_wake() -> bool:
+    """Blocks until the session runner says a frame was stored (a line; True), or that
+    none more will be (EOF; False). Lines already waiting are read too: one pass takes
+    every frame stored so far."""
+    import select
+    import sys
+
+    if not sys.stdin.readline():
+        return False
+    while select.select([sys.stdin], [], [], 0)[0]:
+        if not sys.stdin.readline():
+            return False
+    return True
+
+
 def run(args: argparse.Namespace) -> int:
     from btfrig.processing.pipeline import process_dataset
 
     if args.workers is not None and args.workers < 1:
         raise BtfrigError(f"--workers must be at least 1, got {args.workers}")
+    wake = on_calibration = None
+    if args.feed:
+        args.json = True
+        wake = _stdin_wake
+
+        def on_calibration(cal: dict) -> None:
+            print(json.dumps({"calibration": cal}), flush=True)
+
     update, shown = progress_bar(not args.json, f"processing {args.dataset}")
     with shown:
         summary = process_dataset(args.dataset, args.calibration, scheduler=args.scheduler, workers=args.workers,
-                                  size=args.size, follow=args.follow, progress=update)
+                                  size=args.size, follow=args.follow, progress=update, wake=wake,
+                                  on_calibration=on_calibration)
     report = {"processed": len(summary.processed), "already_done": len(summary.skipped),
               "failed": {str(k): v for k, v in summary.failed.items()}}
     if args.json:

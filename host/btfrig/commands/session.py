@@ -43,6 +43,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        help="check for lost steps at the home switches every N captures (default: at the end only)")
         s.add_argument("--min-free-mb", type=float, metavar="MB", help="pause when the dataset's disk has less free space")
         s.add_argument("--no-progress", action="store_true", help="one line per frame instead of a progress bar")
+        s.add_argument("--process", action="store_true",
+                       help="process each stored frame into textures.zarr while capturing (btfrig process, niced)")
+        s.add_argument("--calibration", metavar="DIR", help="with --process: the calibration directory "
+                       "(default: the one the dataset was last processed with)")
+        s.add_argument("--process-workers", type=int, metavar="N", help="with --process: the pipeline's processes (default 1)")
 
     r = sub.add_parser("run", help="run a plan into a new dataset", description="Run a plan into a new dataset folder.")
     r.add_argument("--plan", required=True, metavar="PLAN", help="the plan file (btfrig plan --out)")
@@ -90,6 +95,17 @@ def _options(args: argparse.Namespace, base: dict | None = None):
         opts.min_free_bytes = int(args.min_free_mb * 2**20)
     if getattr(args, "darks", None) is not None:
         opts.darks = args.darks
+    if args.process or args.calibration:
+        opts.process = True
+    if args.calibration:
+        path = Path(args.calibration)
+        if not (path / "calibration.yaml").is_file():
+            raise BtfrigError(f"--calibration {path}: not a calibration directory (no calibration.yaml)")
+        opts.calibration = str(path.resolve())
+    if args.process_workers is not None:
+        if args.process_workers < 1:
+            raise BtfrigError(f"--process-workers must be at least 1, got {args.process_workers}")
+        opts.process_workers = args.process_workers
     if getattr(args, "turntable_deg", None) is not None:
         opts.turntable_deg = args.turntable_deg
     return opts

@@ -104,7 +104,10 @@ def _session(root: Path):
     ds = Dataset.open(root)
     rig, plan = ds.load()
     records = ds.records()
-    return ds, rig, plan, SessionState.from_records(records), any(r.get("type") == "stop" for r in records)
+    # Stopped: the last run's `stop` is the journal's last run record (a resumed run
+    # after an earlier run's stop is still capturing).
+    runs = [r.get("type") for r in records if r.get("type") in ("start", "stop")]
+    return ds, rig, plan, SessionState.from_records(records), bool(runs) and runs[-1] == "stop"
 
 
 def _processing_state(root: Path) -> dict[int, dict]:
@@ -182,6 +185,8 @@ def process_dataset(
     follow: bool = False,
     poll_s: float = 1.0,
     progress: Callable[[int, int], None] | None = None,
+    wake: Callable[[], bool] | None = None,
+    on_calibration: Callable[[dict], None] | None = None,
 ) -> RunSummary:
     """Process every stored capture of `dataset` (see the module docstring).
 
@@ -197,6 +202,12 @@ def process_dataset(
     follow : bool, keyword-only
         Keep going until the session has stopped (process frames as they are stored).
     progress : callable(done, total), keyword-only
+    wake : callable, keyword-only
+        Instead of `follow`'s polling: called after each pass, it blocks until more
+        frames are stored (True: look again) or none will be (False: one last pass,
+        then end). The session runner's hand-on (`btfrig process --feed`) uses it.
+    on_calibration : callable(dict), keyword-only
+        Called once with the calibration used ({name, sha256, directory}).
     """
     root = Path(dataset)
     calibration_dir = Path(calibration) if calibration else _previous_calibration(root)
@@ -226,10 +237,13 @@ def process_dataset(
                        exposure_s=[rig.camera.exposure_s] * len(plan.captures))
         journal.append({"type": "run", "time": time.time(), "calibration": attrs["calibration"], "dark_frames": dark_files,
                         "scheduler": scheduler or "local"})
+        if on_calibration:
+            on_calibration(dict(attrs["calibration"]))
         n_workers = workers or os.cpu_count() or 1
         executor = _Executor(context, workers=n_workers, scheduler=scheduler)
         try:
             queued: set[int] = set()
+            last_pass = False
             while True:
                 done = _processing_state(root)
                 jobs = []
@@ -251,9 +265,14 @@ def process_dataset(
                                     sample_rotation(rig, c.joint_deg)))
                     queued.add(c.index)
                 _run_jobs(executor, jobs, store, store_path, journal, cal, summary, progress, len(plan.captures))
-                if not follow or stopped:
+                if last_pass:
                     break
-                time.sleep(poll_s)
+                if wake is not None:
+                    last_pass = not wake()
+                elif not follow or stopped:
+                    break
+                else:
+                    time.sleep(poll_s)
                 ds, rig, plan, state, stopped = _session(root)
         finally:
             executor.close()

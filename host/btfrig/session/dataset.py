@@ -33,6 +33,10 @@ from btfrig.rig import Rig, load_rig
 from .journal import Journal, read_journal
 
 DATASET_FORMAT = "btfrig-dataset/1"
+# Files set aside that were frames of shots the journal had fired: they pay off the
+# camera ledger (`SessionState.frames_owed`). Others ("unexpected", "stale",
+# "ambiguous") do not: ambiguous ones are paid off by their shots' `frame_missing`.
+OWED_REASONS = ("leftover", "unjournaled")
 
 
 class DatasetError(BtfrigError):
@@ -73,6 +77,11 @@ class SessionState:
     board_fault_while_moving: bool = False  # the runner saw the board stop during that move
     turntable_zeroed: bool = False  # S3's zero was set in this session (G28 Z P)
     capture_high_water: float | None = None  # latest camera capture time stored or rejected
+    # The camera ledger (docs/sessions.md, "Which frame is whose"): frames the camera may
+    # still deliver for shutters that fired, over every run of the session, and whether a
+    # shutter may have fired that the journal never heard (`shoot` without `shutter`).
+    frames_owed: int = 0
+    maybe_fired: bool = False
     complete: bool = False
     last_fault: dict | None = None
     runs: int = 0
@@ -105,20 +114,36 @@ class SessionState:
                 self.turntable_zeroed = True
             self.moving, self.board_fault_while_moving = None, False
         elif kind == "move":
-            self.moving, self.board_fault_while_moving = r, False
+            self.moving, self.board_fault_while_moving = dict(r), False
+        elif kind == "move_sent":
+            if self.moving is not None:
+                self.moving["sent"] = True
         elif kind == "fault":
             self.last_fault = r
             if r.get("code") in ("board_reset", "board_lost") and self.moving is not None:
                 self.board_fault_while_moving = True
+            if r.get("code") not in ("board_reset", "board_lost"):
+                self.maybe_fired = False  # a refusal: the shutter did not fire
+        elif kind == "shoot":
+            self.maybe_fired = True
+        elif kind == "shutter":
+            self.maybe_fired = False
+            self.frames_owed += 1
         elif kind == "frame_stored":
             self.stored[r["shot"]] = r
             self.attempts.pop(r["shot"], None)
             self._high(r.get("capture_ts"))
+            self._delivered()
         elif kind in ("frame_missing", "frame_corrupt"):
             self.attempts[r["shot"]] = self.attempts.get(r["shot"], 0) + 1
             self._high(r.get("capture_ts"))
+            self._delivered()  # corrupt: it came; missing: the runner waited until the camera was quiet
         elif kind == "frame_rejected":
             self._high(r.get("capture_ts"))
+            if r.get("reason") in OWED_REASONS:
+                self._delivered()
+        elif kind == "camera_quiet":  # nothing more can come: what is still owed never will
+            self.frames_owed, self.maybe_fired = 0, False
         elif kind == "camera_clock":  # the camera's clock went back: follow it
             self.capture_high_water = r.get("capture_ts")
         elif kind == "invalidated":
@@ -126,6 +151,12 @@ class SessionState:
                 self.stored.pop(key, None)
         elif kind == "stop":
             self.complete = r.get("exit_status") == "complete"
+
+    def _delivered(self) -> None:
+        if self.frames_owed > 0:
+            self.frames_owed -= 1
+        elif self.maybe_fired:
+            self.maybe_fired = False  # it had fired: this was its frame
 
     def _high(self, ts: float | None) -> None:
         if ts is not None and (self.capture_high_water is None or ts > self.capture_high_water):

@@ -44,12 +44,14 @@ from btfrig.link.plan_gcode import approach_moves, degrees_for_steps, rig_setup_
 from btfrig.link.line_protocol import BoardReset, LinkError, Reply
 from btfrig.link.riglink import RigLink
 from btfrig.planning import joint_steps
+from btfrig.planning.capture_time import ShutterTiming
 
 from .dataset import Dataset, SessionState, Shot, plan_shots
 from .events import EventBus, Subscriber, make_event
 from .faults import Fault, SessionAborted, SessionFault
 from .frames import FrameCheck, FrameSource, check_frame
 from .manifest import write_manifest
+from .processing_hook import ProcessingHook
 
 STATES = ("ready", "running", "pausing", "paused", "complete", "suspended", "aborted", "failed")
 
@@ -68,6 +70,9 @@ class SessionOptions:
     command_timeout_s: float = 120.0  # longest silence from the board during one command
     manifest_every_s: float = 2.0  # rewrite dataset.yaml at most this often while running
     turntable_deg: float | None = None  # resume: where the operator put the turntable (no home switch)
+    process: bool = False  # hand each stored frame to the processing pipeline (btfrig.session.processing_hook)
+    calibration: str | None = None  # its calibration directory (default: the one the dataset was processed with)
+    process_workers: int = 1  # the pipeline's process pool (the capture loop keeps the other cores)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -140,9 +145,15 @@ class RunEngine:
         self._manifest_at = 0.0
         self._thread: threading.Thread | None = None
         self._journal = None
+        self._processing: ProcessingHook | None = None
         self.timing = {"link_s": 0.0, "frame_wait_s": 0.0, "run_s": 0.0}
         self._letters = {jid: j.gcode_axis for jid, j in self.rig.joints.items()}
-        self._shutter_lines = shutter_lines(self.rig)
+        # The settle runs as its own dwell before `shoot` is journalled, and M240 fires at
+        # once (P0): the one stretch in which a dying runner leaves the journal unsure
+        # whether the shutter fired is the IR burst itself, not the settle before it.
+        settle_ms = ShutterTiming.from_rig(self.rig).settle_ms
+        self._settle_lines = [f"G4 P{settle_ms}"] if settle_ms > 0 else []
+        self._shutter_lines = shutter_lines(self.rig, settle_ms=0)
 
     # ================================================================== public API
     def subscribe(self, subscriber: Subscriber) -> Callable[[], None]:
@@ -235,6 +246,10 @@ class RunEngine:
                        options=self.options.as_dict(), captures=len(self.plan.captures),
                        resumed=self._state.runs > 0)
             self._start_ingest()
+            if self.options.process:
+                self._processing = ProcessingHook(self.dataset.root, calibration=self.options.calibration,
+                                                  workers=self.options.process_workers, emit=self._emit)
+                self._processing.start()
             with self._lock:
                 self._set_state("running" if self._run_state == "ready" else self._run_state)
             while True:
@@ -377,7 +392,14 @@ class RunEngine:
                 raise SessionFault("turntable_unknown",
                                    f"the board stopped while {jid} ({joint.name}) moved from {before.get(jid)} to "
                                    f"{after[jid]} steps; it has no home switch")
-            # The host went away (killed, crashed) while the board kept running: the move ended.
+            if not st.moving.get("sent") and len(crossing - {None}) > 1:
+                # The host died while sending the move's lines (the approach's overshoot,
+                # then the target): the board ran the lines it had, and the reset on
+                # reconnect took its count.
+                raise SessionFault("turntable_unknown",
+                                   f"the runner stopped while sending the move of {jid} ({joint.name}) from "
+                                   f"{before.get(jid)} to {after[jid]} steps; it has no home switch")
+            # The host went away (killed, crashed) after the board had the whole move: it ended.
             return int(after[jid])
         if st.pose is not None and jid in st.pose:
             return int(st.pose[jid])
@@ -430,9 +452,16 @@ class RunEngine:
         return None
 
     def _take(self, shot: Shot) -> None:
+        if self._state.maybe_fired or self._state.frames_owed > len(self._outstanding):
+            # A shutter may have fired that this run never heard (a fault mid-M240): its
+            # frame would come after the waiting shots' and before this one's.
+            self._drain_frames()
+            self._await_leftovers()
         self._light(shot.light)
         self._move_to(shot)
         attempt = self._state.attempts.get(shot.key, 0) + 1
+        for line in self._settle_lines:
+            self._send(line)
         # Said before the shutter can fire: a run killed after this record and before
         # `shutter` may have left one frame more in the camera than the journal shows.
         self._emit("shoot", capture=shot.capture, shot=shot.key, attempt=attempt)
@@ -458,6 +487,9 @@ class RunEngine:
                        **{"from": pose})
             for line in lines:
                 self._send(line)
+            # Every line of the move is on the board: if the host dies now, the board
+            # ends the move on its own (before this record, where it stops is unknown).
+            self._emit("move_sent", capture=shot.capture, shot=shot.key)
             self._send("M400")
         counts = self._counts()
         if counts != shot.steps:
@@ -562,55 +594,67 @@ class RunEngine:
                 self._set_aside(path, "leftover")
         starts = [r["time"] for r in self._records if r.get("type") == "start"]
         source.start(newer_than=starts[0] if len(starts) > 1 else None)
+        if len(starts) > 1:
+            self._unjournaled_frames()
         self._ingest_stop.clear()
         self._ingest = threading.Thread(target=self._ingest_loop, name="btfrig-frames", daemon=True)
         self._ingest.start()
         self._await_leftovers()
 
     def _await_leftovers(self) -> None:
-        """A run that ended without seeing every frame of the shots it fired (killed,
-        crashed) leaves the camera still writing them. Each is set aside as it arrives,
-        with one more allowed for a shutter fired just before the journal could say so,
-        so no late frame is ever taken for a new shot's."""
-        earlier = self._records[:-1]  # the journal before this run's start
-        if not earlier:
+        """Settles the camera ledger before a new shot can be matched.
+
+        The journal's ledger (`SessionState.frames_owed`, `maybe_fired`) counts, over
+        every run so far, the frames the camera may still deliver for shutters this run
+        did not fire: the frames a killed or crashed run left in flight (its buffer, its
+        card writes), and one more if a run died between deciding to shoot and hearing
+        the shutter. Frames arrive in the order they were shot, so each file that comes
+        now is one of those: it is set aside (quarantined, never stored) and its shot is
+        retaken. The wait ends when every owed frame has come and, if one more may have
+        fired, when the camera has been quiet for a frame timeout; a frame still owed
+        then never comes (the camera ignored its trigger), which `camera_quiet` records.
+        Only then does this run shoot, so no late frame is ever taken for a new shot's.
+        """
+        owed = self._state.frames_owed - len(self._outstanding)
+        if self._outstanding or (owed <= 0 and not self._state.maybe_fired):
             return
-        previous_run = max(i for i, r in enumerate(earlier) if r.get("type") == "start")
-        in_flight = 0  # shots of the run before whose frames it never saw (older ones it dealt with)
-        maybe_fired = False  # a `shoot` without its `shutter`: the camera may hold one more
-        for r in earlier[previous_run:]:
-            kind = r.get("type")
-            if kind == "shoot":
-                maybe_fired = True
-            elif kind == "shutter":
-                in_flight += 1
-                maybe_fired = False
-            elif kind in ("frame_stored", "frame_missing", "frame_corrupt"):
-                in_flight = max(0, in_flight - 1)
-            elif kind == "fault":
-                maybe_fired = False  # the command failed: no shutter
-        if in_flight == 0 and not maybe_fired:
-            return  # every frame of the last run is accounted for
-        arrived = 0
-        deadline = time.monotonic() + self.options.frame_timeout_s
-        # The frame of a shot that may have fired could still come as late as any frame.
-        quiet_until = time.monotonic() + self.options.frame_timeout_s
-        while True:
-            now = time.monotonic()
-            if arrived >= in_flight and (not maybe_fired or now >= quiet_until):
+        quiet_s = self.options.frame_timeout_s
+        quiet_until = max(time.monotonic(), self._last_arrival) + quiet_s
+        while self._state.frames_owed > 0 or self._state.maybe_fired:
+            if time.monotonic() >= quiet_until:
+                self._emit("camera_quiet", owed=self._state.frames_owed, maybe_fired=self._state.maybe_fired,
+                           quiet_s=quiet_s)
                 break
-            if now >= deadline:
-                break  # the camera lost some: nothing more will come
+            with self._lock:
+                if self._abort:
+                    raise SessionAborted("aborted by the operator")
             try:
                 item = self._arrivals.get(timeout=0.05)
             except queue.Empty:
                 continue
             if isinstance(item, FrameCheck):
+                self._last_arrival = time.monotonic()
                 self._reject(item, "leftover", None)
-                arrived += 1
-                deadline = time.monotonic() + self.options.frame_timeout_s
-                if arrived > in_flight:
-                    maybe_fired = False  # that was the one more
+                quiet_until = time.monotonic() + quiet_s
+
+    def _unjournaled_frames(self) -> None:
+        """A run killed between moving a file into the dataset and journalling it leaves
+        a file the journal does not name: a frame it had taken out of the camera's folder.
+        It pays off the ledger like any leftover and is set aside (its shot is retaken)."""
+        named = {r["file"] for r in self._records if r.get("file")}
+        for folder in (self.dataset.raw, self.dataset.darks, self.dataset.rejected):
+            for path in sorted(p for p in folder.iterdir() if p.is_file() and not p.name.startswith(".")):
+                rel = str(path.relative_to(self.dataset.root))
+                if rel in named:
+                    continue
+                if folder is self.dataset.rejected:
+                    # set aside but not journalled: count it only if it was a shot's frame
+                    if path.name.split("-", 1)[0] in ("leftover", "corrupt", "unjournaled"):
+                        self._emit("frame_rejected", file=rel, reason="unjournaled", camera_file=None)
+                    continue
+                dest = self.dataset.reject(path, "unjournaled")
+                self._emit("frame_rejected", file=str(dest.relative_to(self.dataset.root)), reason="unjournaled",
+                           camera_file=None, was=rel)
 
     def _set_aside(self, path: Path, reason: str) -> None:
         dest = self.dataset.reject(path, reason)
@@ -841,6 +885,8 @@ class RunEngine:
             self._records.append(event)
             self._state.apply(event)
         self.bus.publish(event)
+        if kind == "frame_stored" and self._processing is not None:
+            self._processing.stored()
         if kind in ("frame_stored", "paused", "stop", "invalidated"):
             self._write_manifest(force=kind != "frame_stored")
         return event
@@ -875,6 +921,9 @@ class RunEngine:
         self._close_link()
         self.frames.close()
         try:
+            if self._processing is not None:
+                # What is stored gets processed before the run says it stopped.
+                self._processing.finish()
             self._emit("stop", exit_status=exit_status, reason=reason,
                        captures_stored=self.status()["captures_stored"], shots_this_run=self._shots_this_run,
                        timing={k: round(v, 4) for k, v in self.timing.items()})

@@ -33,7 +33,7 @@ WHAT_TO_DO = {
     "frame_corrupt": ("the camera's files do not decode: check the card and the tether cable, then resume "
                       "(the capture is retaken)", False),
     "disk_full": ("the dataset's disk is nearly full: free space (or move the dataset), then resume", False),
-    "turntable_unknown": ("the turntable (no home switch) was moving when the board stopped, so where it "
+    "turntable_unknown": ("the turntable (no home switch) was moving when the board or the runner stopped, so where it "
                           "stands is unknown: turn it to its zero mark and resume with --turntable-deg 0 "
                           "(or give the angle it stands at)", True),
     "operator": ("paused by the operator: resume when ready", False),

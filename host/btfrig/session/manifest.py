@@ -31,6 +31,16 @@ def build_manifest(dataset: Dataset, rig: Rig, plan: Plan, records: list[dict]) 
             poses[r["shot"]] = r["counts"]
         elif r.get("type") == "shutter" and r.get("shot"):
             shutters[r["shot"]] = r
+    processing = None
+    for r in records:
+        if r.get("type") == "processing_started":
+            processing = {"calibration": r.get("calibration"), "store": "textures.zarr", "status": "running"}
+        elif r.get("type") == "processing_done" and processing:
+            processing.update(status="done", processed=r.get("processed"), already_done=r.get("already_done"),
+                              failed=r.get("failed"))
+        elif r.get("type") == "processing_failed":
+            processing = processing or {"calibration": None, "store": "textures.zarr"}
+            processing.update(status="failed", message=r.get("message"))
     by_index = {c.index: c for c in plan.captures}
     captures, darks = [], []
     for shot in plan_shots(plan, darks=state.darks):
@@ -65,7 +75,9 @@ def build_manifest(dataset: Dataset, rig: Rig, plan: Plan, records: list[dict]) 
         "plan": {"file": "plan.yaml", "sha256": hashlib.sha256(dataset.plan_path.read_bytes()).hexdigest(),
                  "scheme": plan.scheme, "captures": len(plan.captures)},
         "device": state.device,
-        "calibration": None,
+        # the calibration the frames were processed with while capturing ({name, sha256, directory})
+        "calibration": processing["calibration"] if processing else None,
+        "processing": processing,
         "status": "complete" if state.complete else ("in_progress" if starts else "new"),
         "runs": state.runs,
         "captures_stored": stored_n,
