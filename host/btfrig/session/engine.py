@@ -635,6 +635,7 @@ class RunEngine:
             try:
                 item = self._arrivals.get(timeout=0.05)
             except queue.Empty:
+                self._ping_while_waiting()  # (no link yet at a run's start: nothing to ping)
                 continue
             if isinstance(item, FrameCheck):
                 self._last_arrival = time.monotonic()
