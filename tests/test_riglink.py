@@ -234,10 +234,11 @@ def test_a_late_answer_to_an_older_copy_is_not_taken_for_this_line() -> None:
     board.close()
 
 
-class _FreezeOnSend(list):
-    """A link trace that freezes the board (it neither reads nor answers) for wall_s just
-    before the host writes its first line starting with `prefix`: a firmware in a simavr
-    starved of CPU. The trace records a line before the link writes it."""
+class _FreezeAt(list):
+    """A link trace that freezes the board (it neither reads nor answers) for wall_s at
+    its first entry starting with `prefix`: a firmware in a simavr starved of CPU. The
+    trace records a line the host sends ("> ...") just before writing it, and a line
+    it reads ("< ...") as the host takes it."""
 
     def __init__(self, board, prefix: str, wall_s: float) -> None:
         super().__init__()
@@ -245,7 +246,7 @@ class _FreezeOnSend(list):
 
     def append(self, item: str) -> None:
         super().append(item)
-        if not self.fired and item.startswith("> " + self.prefix):
+        if not self.fired and item.startswith(self.prefix):
             self.fired = True
             self.board.freeze(self.wall_s)
 
@@ -261,7 +262,7 @@ def test_copies_of_m110_sent_after_a_silence_do_not_shift_the_replies(side: str,
     board = TwinRig() if side == "twin" else SimavrRig(request.getfixturevalue("firmware_elf"))
     with board:
         link = RigLink(board.path, resend_after_s=0.2)
-        link.trace = _FreezeOnSend(board, "N0 M110 N0", 0.9)
+        link.trace = _FreezeAt(board, "> N0 M110 N0", 0.9)
         with link:
             assert link.stats["silence_resends"] >= 2  # the copies did go out
             m115 = link.send("M115").lines  # on the old firmware: a copy's bare ok, no lines
@@ -273,3 +274,33 @@ def test_copies_of_m110_sent_after_a_silence_do_not_shift_the_replies(side: str,
         # over while the next line was in flight); no bare ok came that nobody asked for.
         assert "ok" not in link.unsolicited
         assert link.unsolicited.count("ok duplicate N0") + link.stats["stale"] >= link.stats["silence_resends"]
+
+
+@pytest.mark.parametrize("side", ["twin", pytest.param("firmware", marks=pytest.mark.firmware)])
+def test_a_g28_resent_while_it_runs_is_run_once_and_later_replies_stay_in_step(side: str, request) -> None:
+    """The board freezes while G28 runs (the firmware in a loaded simavr): the host
+    resends it after each silence; the copies wait in the ring and are answered `ok
+    duplicate N<n>` after G28's own ok, so they arrive while the next lines are in
+    flight. They are passed over there, and every later reply is its own line's: the
+    counts after homing are the home switches'. (The twin runs G28 in no wall time, so
+    only the firmware gets copies here.)"""
+    board = TwinRig() if side == "twin" else SimavrRig(request.getfixturevalue("firmware_elf"))
+    with board:
+        # Homing at the rig file's speeds takes ~16 simulated seconds; a loaded machine may
+        # stretch the 2 s between busy keepalives far beyond the default quiet timeout.
+        link = RigLink(board.path, resend_after_s=0.2, timeout_s=120)
+        link.trace = _FreezeAt(board, "< echo:Z has no endstop", 0.9)  # G28's first line: it is running
+        with link:
+            home = link.send("G28", check=True)
+            assert home.lines == ["echo:Z has no endstop, not homed"]
+            assert link.send("G28 Z P", check=True).lines == []
+            assert link.counts() == {"S1": -729, "S2": -729, "S3": 0, "S4": 948}
+            assert link.send("M105").ok == "ok T:0"
+        if side == "firmware":
+            assert home.silence_resends >= 2
+            # Each copy is answered as a duplicate, unless it was lost to a full receive
+            # ring (more than 127 bytes of copies: the firmware says so, and the damaged
+            # rest is a line error the next line's exchange passes over).
+            answered = link.unsolicited.count(f"ok duplicate N{home.line_number}") + link.stats["stale"]
+            assert 1 <= answered <= home.silence_resends
+        assert "ok" not in link.unsolicited
