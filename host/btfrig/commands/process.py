@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from btfrig.errors import BtfrigError
@@ -79,10 +80,14 @@ def run(args: argparse.Namespace) -> int:
             print(json.dumps({"calibration": cal}), flush=True)
 
     update, shown = progress_bar(not args.json, f"processing {args.dataset}")
-    with shown:
-        summary = process_dataset(args.dataset, args.calibration, scheduler=args.scheduler, workers=args.workers,
-                                  size=args.size, follow=args.follow, progress=update, wake=wake,
-                                  on_calibration=on_calibration)
+    try:
+        with shown:
+            summary = process_dataset(args.dataset, args.calibration, scheduler=args.scheduler, workers=args.workers,
+                                      size=args.size, follow=args.follow, progress=update, wake=wake,
+                                      on_calibration=on_calibration)
+    except BtfrigError as exc:  # a calibration or dataset it cannot use: one line, not a traceback
+        print(f"btfrig process: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
     report = {"processed": len(summary.processed), "already_done": len(summary.skipped),
               "failed": {str(k): v for k, v in summary.failed.items()}}
     if args.json:
