@@ -124,6 +124,7 @@ def test_explicit_ppd_overrides_the_display_geometry():
     (np.zeros((64, 64), np.float32), np.zeros((64, 64), np.float32), {}, "data_range is required"),
     (np.zeros((64, 64), np.uint8), np.zeros((64, 64), np.uint8), {"levels": 6}, "levels need at least"),
     (np.zeros((64, 64), np.uint8), np.zeros((64, 64), np.uint8), {"model": "hdr-vdp-3"}, "model"),
+    (np.zeros((64, 64), np.uint8), np.zeros((64, 64), np.uint8), {"orientations": 6}, "has 4 orientations"),
     (np.zeros((64, 64), np.uint8), np.zeros((64, 64), np.uint8), {"beta": 0}, "beta"),
     (np.zeros((64, 64, 2), np.uint8), np.zeros((64, 64, 2), np.uint8), {}, "channels"),
 ])

@@ -1,12 +1,13 @@
 """Visible Difference Predictor: HDR-VDP-2/3 by default, Daly's VDP as an option.
 
 ``model="hdrvdp"`` (default) follows Mantiuk, Kim, Rempel and Heidrich (2011, HDR-VDP-2)
-and the HDR-VDP-3 release, task 'detection': optics (eye MTF), a log photoreceptor
-response, local adaptation, a steerable band split weighted by the CSF at each band's
-nominal frequency and the local luminance, self- and cross-orientation masking, and
-probability summation with the detection task's spatial total pooling
-(`hdrvdp.py`). Its one parameter set was chosen against HDR-VDP-3.0.7 on the reference
-pairs in tests/data/iqm-peers/; docs/iqm.md tabulates the agreement.
+and the HDR-VDP-3 release, task 'detection': optics (eye MTF), the joint rod-cone
+photoreceptor response, local adaptation, HDR-VDP's steerable pyramid with the neural
+CSF at each band's nominal frequency and the local luminance, self- and
+cross-orientation masking, and the signed band responses pooled through the pyramid's
+reconstruction with the detection task's spatial total pooling (`hdrvdp.py`). Its
+parameters are the release's, with one sensitivity factor fitted against HDR-VDP-3.0.7
+on the reference pairs in tests/data/iqm-peers/; docs/iqm.md tabulates the agreement.
 
 ``model="daly"`` is the earlier Daly-style VDP (after Daly 1993), kept because its
 calibration is exact and local: a Gabor patch at the model's own CSF threshold gives
@@ -137,13 +138,15 @@ def vdp(
         HDR-VDP-2/3 (Mantiuk et al. 2011; agrees with HDR-VDP-3.0.7, see docs/iqm.md) or
         the Daly-style VDP (see the module docstring).
     levels : int, optional
-        Octave scales above the low-pass residue (>= 2); scale 0 is the non-oriented
-        high band, the others are oriented. By default as many as the frequency floor
-        (HDR-VDP: base band at >= 0.5 cycles/degree; Daly: oriented bands centred at
-        >= 0.5 cycles/degree) and the image size (residue of >= 8 samples) allow:
-        5 at 44 px/degree.
+        HDR-VDP: oriented levels of the steerable pyramid (>= 2), between the high band
+        and the base band, which is sampled every 2**levels pixels; by default HDR-VDP's
+        ceil(log2(ppd)) - 2, as far as the image size allows (a base band of >= 8
+        samples): 4 at 44 px/degree. Daly: octave scales above the low-pass residue
+        (>= 2), scale 0 the non-oriented high band; by default down to oriented bands
+        centred at >= 0.5 cycles/degree: 5 at 44 px/degree.
     orientations : int, default 4
-        Orientations per scale (0, 45, 90, 135 degrees for 4).
+        Daly model: orientations per scale (0, 45, 90, 135 degrees for 4). The HDR-VDP
+        model's pyramid has HDR-VDP's four.
     beta : float, default 3.5
         Slope of the psychometric function, also the probability-summation exponent.
     masking_slope : float, default 0.7
@@ -228,6 +231,9 @@ def prepare(reference, test, *, viewing, levels, orientations, beta, masking_slo
         raise ValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
     if not (isinstance(orientations, int) and 2 <= orientations <= 8):
         raise ValueError(f"orientations must be an integer from 2 to 8, got {orientations!r}")
+    if model == "hdrvdp" and orientations != 4:
+        raise ValueError(f"orientations={orientations!r}: the HDR-VDP model's pyramid has 4 orientations "
+                         "(other counts are for model='daly')")
     for name, value in (("beta", beta), ("masking_slope", masking_slope),
                         ("sensitivity_scale", sensitivity_scale), ("field_deg", field_deg)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
