@@ -128,7 +128,7 @@ class SessionState:
             self.maybe_fired = True
         elif kind == "shutter":
             self.maybe_fired = False
-            self.frames_owed += 1
+            self.frames_owed += max(1, int(r.get("fired", 1)))  # the firmware's count since the last
         elif kind == "frame_stored":
             self.stored[r["shot"]] = r
             self.attempts.pop(r["shot"], None)

@@ -41,7 +41,7 @@ from typing import Callable
 import btfrig
 from btfrig.errors import BtfrigError
 from btfrig.link.plan_gcode import approach_moves, degrees_for_steps, rig_setup_gcode, shutter_lines, check_rig_settings
-from btfrig.link.line_protocol import BoardReset, LinkError, Reply
+from btfrig.link.line_protocol import BoardReset, LinkError, Reply, unknown_command
 from btfrig.link.riglink import RigLink
 from btfrig.planning import joint_steps
 from btfrig.planning.capture_time import ShutterTiming
@@ -55,6 +55,8 @@ from .processing_hook import ProcessingHook
 
 STATES = ("ready", "running", "pausing", "paused", "complete", "suspended", "aborted", "failed")
 
+
+GARBLED_RETRIES = 4  # sends of a line the wire garbled into an unknown command (see _send)
 
 # The dwell the runner sends while it waits long for the camera (see _ping_while_waiting).
 WAIT_DWELL_MS = 250
@@ -150,6 +152,7 @@ class RunEngine:
         self._thread: threading.Thread | None = None
         self._journal = None
         self._processing: ProcessingHook | None = None
+        self._fw_shutters: int | None = None  # the firmware's shutter count as last heard (None: unknown)
         self.timing = {"link_s": 0.0, "frame_wait_s": 0.0, "run_s": 0.0}
         self._letters = {jid: j.gcode_axis for jid, j in self.rig.joints.items()}
         # The settle runs as its own dwell before `shoot` is journalled, and M240 fires at
@@ -343,6 +346,7 @@ class RunEngine:
             if hasattr(self._link, "add_listener"):  # end-stop reports arrive on their own
                 self._link.add_listener(self._on_link_line)
             self._emit("connected", port=self._link.port_name, boot=self._link.boot_lines[:3])
+            self._fw_shutters = None
         for line in rig_setup_gcode(self.rig):
             self._send(line)
         try:
@@ -350,6 +354,10 @@ class RunEngine:
         except BtfrigError as exc:
             raise SessionFault("settings_mismatch", str(exc)) from None
         self._emit("settings_checked", lines=len(rig_setup_gcode(self.rig)))
+        if self._fw_shutters is None:
+            # The firmware's shutter count (since its boot) without firing: M241 reports it.
+            text = self._send("M241").value("echo:Shutter:")
+            self._fw_shutters = int(text.split()[0]) if text and text.split()[0].isdigit() else None
         self._home(live)
         self._needs_homing = False
 
@@ -468,15 +476,25 @@ class RunEngine:
             self._send(line)
         # Said before the shutter can fire: a run killed after this record and before
         # `shutter` may have left one frame more in the camera than the journal shows.
-        self._emit("shoot", capture=shot.capture, shot=shot.key, attempt=attempt)
+        before = self._fw_shutters
+        self._emit("shoot", capture=shot.capture, shot=shot.key, attempt=attempt, shutter_count_before=before)
         reply = self._send_lines(self._shutter_lines)
         count = reply.value("echo:Shutter:")
-        if count is None:
+        if count is None or not count.strip().isdigit():
             raise SessionFault("firmware_error", f"{shot.key}: the firmware did not report a shutter for "
                                                  f"{self._shutter_lines!r} (lines: {reply.lines[-3:]})")
+        count = int(count)
+        # The firmware counts every IR frame it sends: more than one since the last count
+        # means shutters this runner did not ask for, whose frames are in the queue too.
+        fired = count - before if before is not None and count > before else 1
+        self._fw_shutters = count
         now = time.time()
         self._outstanding.append(_Pending(shot, attempt, now))
-        self._emit("shutter", capture=shot.capture, shot=shot.key, attempt=attempt, shutter_count=int(count))
+        self._emit("shutter", capture=shot.capture, shot=shot.key, attempt=attempt, shutter_count=count,
+                   **({"fired": fired} if fired != 1 else {}))
+        if fired != 1:
+            # Which of the frames now coming is whose cannot be told: none is matched.
+            self._retake_waiting()
         self._shots_this_run += 1
         if shot.kind == "capture":
             self._captures_this_run += 1
@@ -812,6 +830,18 @@ class RunEngine:
 
     # ------------------------------------------------------------------ the link
     def _send(self, line: str, *, homing: bool = False, allow_stopped: bool = False) -> Reply:
+        for _ in range(GARBLED_RETRIES):
+            reply = self._send_once(line, homing=homing, allow_stopped=allow_stopped)
+            garbled = [e for e in reply.errors if (text := unknown_command(e)) is not None and text != line]
+            if not garbled or len(garbled) != len(reply.errors):
+                break
+            # The line was damaged on the wire into text the firmware does not know, in a
+            # way its 8-bit checksum cannot see (two flips of one bit): nothing ran, so
+            # it is sent again as a new line.
+            self.timing["garbled"] = self.timing.get("garbled", 0) + 1
+        return self._check_reply(line, reply, allow_stopped=allow_stopped)
+
+    def _send_once(self, line: str, *, homing: bool = False, allow_stopped: bool = False) -> Reply:
         if self._link is None:
             raise SessionFault("board_lost", f"no link to the board while sending {line!r}")
         t0 = time.perf_counter()
@@ -834,6 +864,9 @@ class RunEngine:
             # board has lost its position and homing, whatever this command's reply says.
             self._close_link()
             raise SessionFault("board_reset", f"the board reset (or its port was reopened) around {line!r}")
+        return reply
+
+    def _check_reply(self, line: str, reply: Reply, *, allow_stopped: bool) -> Reply:
         lines_seen = list(reply.errors)
         report, self._endstop_report = self._endstop_report, None
         if report:
