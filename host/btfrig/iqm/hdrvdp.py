@@ -43,7 +43,7 @@ from btfrig.iqm.hdrvdp_csf import csf_table, neural_csf, optical_mtf, photorecep
 LOCAL_ADAPTATION_DEG = 0.165
 LN_HALF = math.log(0.5)
 ADAPTATION_STEP = 4  # local adaptation (a 0.165-degree blur) is computed at 1/4 resolution
-BORDER_SAMPLES = 2  # mirrored border, in samples of the base band
+BORDER_SAMPLES = 1  # mirrored border, in samples of the base band (at least; the DFT size adds more)
 # Float32 rounding of the packed FFTs (two of them, the optics' and the bands', with the
 # photoreceptor non-linearity between): a band difference below this share of the band's
 # largest value is numerical noise, not a difference between the images (identical
@@ -63,7 +63,8 @@ class HdrVdpParameters:
     0.0766 or 0.0818). It absorbs what differs in our implementation: a Fourier-domain
     pyramid with ideal raised-cosine profiles instead of the release's 9- and 17-tap
     spatial filters, the joint rod-cone response instead of separate cone and rod
-    responses, and borders mirrored once around a padded frame.
+    responses, and borders mirrored once around a padded frame (at least one base-band
+    sample) rather than at every pyramid level.
 
     Attributes
     ----------
@@ -202,31 +203,31 @@ def pooled_bands(signals: BandSignals, height: int, width: int, params: HdrVdpPa
     for band, m in zip(bank, maskers):
         if band.orientation >= 0:
             by_level[band.level] = m.copy() if band.level not in by_level else by_level[band.level] + m
-    self_gain = np.float32(params.mask_self * g**q)
-    xo_gain = np.float32(params.mask_xo * g**q)
+    self_gain = float(params.mask_self * g**q)
+    xo_ratio = float(params.mask_xo / params.mask_self)
     noises: dict[int, np.ndarray] = {}  # the orientations of a level share their nCSF map
     out = []
     for i, (band, r, t) in enumerate(zip(bank, signals.refs, signals.tests)):
-        diff = cv2.subtract(t, r)
-        size = cv2.absdiff(diff, 0.0)
+        size = cv2.absdiff(t, r)
         floor = float(ROUNDING_FLOOR) * max(max(abs(v) for v in cv2.minMaxLoc(x)[:2]) for x in (r, t))
         size = cv2.threshold(size, floor, 0.0, cv2.THRESH_TOZERO)[1]
+        # M / k_self = m^q + (k_xo / k_self) m_xo^q, in the gain-free units
         mask = cv2.pow(maskers[i], q)
-        mask *= self_gain
         if band.orientation >= 0:
             other = cv2.threshold(cv2.subtract(by_level[band.level], maskers[i]), 0.0, 0.0, cv2.THRESH_TOZERO)[1]
-            mask += xo_gain * cv2.pow(other, q)
+            mask = cv2.scaleAdd(cv2.pow(other, q), xo_ratio, mask)
         csf = signals.csf[i]
         # the neural noise N = 1 / nCSF, as N^(2p)
         if np.isscalar(csf):
-            noise = np.float32(csf ** (-2 * p)) if csf > 0 else np.float32(np.inf)
+            noise = float(csf ** (-2 * p)) if csf > 0 else float("inf")
+            total = cv2.multiply(mask, mask, scale=self_gain**2)
+            total += np.float32(noise)
         else:
             if id(csf) not in noises:
                 noises[id(csf)] = cv2.pow(cv2.max(csf, 1e-12), -2 * p)
-            noise = noises[id(csf)]
-        denominator = cv2.pow(cv2.multiply(mask, mask) + noise, -beta / (2 * p))
-        d = cv2.multiply(cv2.pow(size, beta), denominator, scale=g**beta)
-        out.append(np.copysign(d, diff))
+            total = cv2.scaleAdd(cv2.multiply(mask, mask), self_gain**2, noises[id(csf)])
+        d = cv2.multiply(cv2.pow(size, beta), cv2.pow(total, -beta / (2 * p)), scale=g**beta)
+        out.append(np.copysign(d, t - r, out=d))
     visibility = np.abs(spyr.synthesise(out, signals.shape, max(band.level for band in bank)))
     border = signals.border
     return np.ascontiguousarray(visibility[border:border + height, border:border + width])

@@ -34,11 +34,14 @@ from btfrig.iqm.saliency import MIN_SIDE as SALIENCY_MIN_SIDE
 from btfrig.iqm.saliency import saliency as saliency_map_of
 from btfrig.iqm.vdp import geometric_mean, prepare, probability_map, share_above, visibility_map
 
-# In samples of the coarsest band (32 px at the thesis's 44 px/degree): the margin around
-# each selected region, and the smallest box side the VDP runs on. With 2 samples the
-# per-pixel visibility on the selected pixels differs from the full image's by 0.0004 of
-# its maximum on average (bench pair; tests/test_iqm_vabiqm.py checks < 0.005).
-MARGIN_SAMPLES = 2
+# In samples of the coarsest band (16 px for the HDR-VDP model at the thesis's
+# 44 px/degree, 32 px for the Daly model): the margin around each selected region, and
+# the smallest box side the VDP runs on. With 1 sample the HDR-VDP model's per-pixel
+# visibility on the selected pixels differs from the full image's by 0.0001 of its
+# maximum on average (bench pair, centre quarter; 2 samples: 0.00008; no margin: 0.0004),
+# and the HDR-VDP model pads each box by at least one more mirrored sample of its own.
+# tests/test_iqm_vabiqm.py checks < 0.005.
+MARGIN_SAMPLES = 1
 MIN_TILE_SAMPLES = 4
 
 
@@ -110,7 +113,8 @@ def vabiqm(
         A ready location map; skips the saliency step.
     margin : int, optional
         Pixels added around each selected region before the VDP runs on it; default
-        2 x the sampling step of the coarsest band (64 px at the thesis's 44 px/deg).
+        the sampling step of the coarsest band (at the thesis's 44 px/deg: 16 px for
+        the HDR-VDP model, 32 px for the Daly model).
     normalization : {"iterative", "maxima"}, default "iterative"
         Saliency map normalisation, see `saliency`.
     levels, orientations, beta, masking_slope, sensitivity_scale, field_deg
