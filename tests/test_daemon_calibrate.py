@@ -96,3 +96,24 @@ def test_abort_at_the_prompt_and_bad_requests(daemon) -> None:
             client.sim_scene("chessboard")
         assert scene.value.status == 422 and "unknown scene 'chessboard'" in json.dumps(scene.value.detail)
         assert client.home()["ok"]
+
+
+def test_an_abort_between_shots_stops_before_the_next_move(daemon) -> None:
+    with DaemonClient(daemon.url, token=TOKEN, timeout_s=120) as client:
+        client.start_calibration("geometry", name="halfway")
+        aborted = False
+        for event in client.events(timeout_s=300):
+            if event.get("calibration") != "halfway":
+                continue
+            if event["type"] == "prompt":
+                client.sim_scene("charuco holder")
+                client.confirm(event["prompt"])
+            elif event["type"] == "calibration_frame" and not aborted:
+                client.abort_calibration("halfway")  # no prompt open: the runner stops at its next move or shot
+                aborted = True
+            elif event["type"] == "calibration_ended":
+                break
+        state = client.calibration("halfway")
+        assert state["state"] == "aborted" and state["frames_shot"] < 10, state
+        assert not (daemon.data / "calibrations" / "halfway" / "geometry.json").exists()
+        assert client.rig()["connected"]

@@ -70,8 +70,8 @@ class CalibrationRunner:
         self._emit("calibration_started", plan=self.plan.describe(), out=str(self.out))
         shot: dict[str, list[Path]] = {}
         link = self.connect()
+        client = RigClient(link, self.rig)
         try:
-            client = RigClient(link, self.rig)
             client.push_settings()
             client.home()
             self.frames.start()
@@ -88,8 +88,11 @@ class CalibrationRunner:
                     self._achieved[step.role] = {j: self.rig.joints[j].steps_to_degrees(s) for j, s in counts.items()}
                     for _ in range(step.frames_per_pose):
                         shot[step.role].append(self._shoot(client, step.role, folder, len(shot[step.role])))
-            client.light(False)
         finally:
+            try:
+                client.light(False)  # also after an abort or a fault: the lamp is not left burning
+            except (BtfrigError, OSError):
+                pass  # the board is gone; the error that got us here says so
             self.frames.close()
             link.close()
         self.prompter.say(f"{self.plan.kind}: {self.plan.shots} frame{'s' if self.plan.shots != 1 else ''} shot; computing")
