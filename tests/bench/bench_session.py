@@ -8,14 +8,13 @@ Two figures (the "session" section of docs/benchmarks.md):
   0`), so simulated time is what the rig's commands take; the host's own time is the
   second figure. The shutter times are the frames' capture times (the synthetic camera
   stamps each DNG with the simulated time of its exposure).
-- The runner's own host overhead per shot: the CPU time of the runner's process (all its
-  threads: the serial round trips, the journal's fsyncs, the M114 checks, decoding and
-  hashing every frame, the manifest, and the folder polling while it waits) divided by
-  the shots. Target < 20 ms; reported, not asserted (see docs/benchmarks.md). The wall
-  time less the waits for frames is reported beside it: on this shared 2-core machine
-  it is dominated by the synthetic camera rendering in the twin's process (the twin's
-  pty thread shares the renderer's interpreter lock), so it measures the simulator's
-  contention more than the runner.
+- The runner's own host overhead per shot: the engine's wall time less its waits on
+  the board's replies and on frames, over the shots: the time the rig stands idle
+  because of the host (the journal's fsyncs, the step checks, matching, the manifest).
+  Target < 20 ms. Frame checks (decode and SHA-256) run in the ingest thread beside the
+  capture loop, so they count only where they hold it up. The CPU time of the runner's
+  process per shot (every thread, frame checks included) is reported beside it; unlike
+  the wall figure it hardly grows with other jobs on the machine.
 
 Rerun: `.venv/bin/python -m pytest -q tests/bench/bench_session.py -s` (a few minutes:
 the camera renders 488 frames).
@@ -25,6 +24,7 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import os
 import subprocess
 from pathlib import Path
 
@@ -57,9 +57,10 @@ def test_azari22_session_time_and_host_overhead(rig_path: Path, tmp_path: Path) 
     ratio = measured / model
     stop = [json.loads(line) for line in (dataset / "journal.jsonl").read_text().splitlines()][-1]
     timing, shots = stop["timing"], stop["shots_this_run"]
-    overhead_ms = timing["cpu_s"] / shots * 1000
-    wall_ms = (timing["run_s"] - timing["frame_wait_s"]) / shots * 1000
+    cpu_ms = timing["cpu_s"] / shots * 1000
+    overhead_ms = (timing["run_s"] - timing["link_s"] - timing["frame_wait_s"]) / shots * 1000
     link_ms = timing["link_s"] / shots * 1000
+    load = os.getloadavg()[0]
     write_section("session", f"""## Session runner (tests/bench/bench_session.py)
 
 azari22 x azari22, {len(caps)} captures + 2 darks, default rig, `btfrig session run --device sim` on the twin:
@@ -69,11 +70,15 @@ azari22 x azari22, {len(caps)} captures + 2 darks, default rig, `btfrig session 
 | first to last shutter, simulated | {measured:.1f} s ({measured / 60:.1f} min) | |
 | plan model over that span (moves with settle + one exposure each) | {model:.1f} s | |
 | ratio | {ratio:.4f} | <= 1.03 |
-| runner's host overhead per shot (its process's CPU time) | {overhead_ms:.1f} ms | < 20 ms |
-| wall time per shot, frame waits excluded (includes the simulator's contention) | {wall_ms:.1f} ms | |
-| of which serial round trips to the twin | {link_ms:.1f} ms | |
+| runner's host overhead per shot (wall, waits on the board and on frames excluded) | {overhead_ms:.1f} ms | < 20 ms |
+| runner's CPU time per shot (every thread, frame checks included) | {cpu_ms:.1f} ms | |
+| serial round trips to the twin per shot | {link_ms:.1f} ms | |
 | whole run, wall (the synthetic camera's rendering dominates) | {timing['run_s']:.0f} s | |
 
+Load average (1 min) at the end of the run: {load:.1f} on 2 cores.
+
 Rerun: `.venv/bin/python -m pytest -q tests/bench/bench_session.py -s`.""")
-    print(f"session bench: {measured:.1f} s vs model {model:.1f} s (ratio {ratio:.4f}); host overhead {overhead_ms:.1f} ms/shot")
+    print(f"session bench: {measured:.1f} s vs model {model:.1f} s (ratio {ratio:.4f}); host overhead "
+          f"{overhead_ms:.1f} ms/shot, CPU {cpu_ms:.1f} ms/shot, load {load:.1f}")
     assert ratio <= 1.03
+    assert overhead_ms < 20.0

@@ -76,7 +76,6 @@ class SimDevice:
         argv = [sys.executable, "-m", "btfrig.cli", "sim", "serve", *which, "--rig", str(rig_file),
                 *(["--camera", str(self.frames_dir)] if camera else []), *(["--control"] if control else []),
                 *(extra_args or [])]
-        self.events: deque[dict] = deque(maxlen=200)
         self._acks: deque[dict] = deque(maxlen=50)
         self._ack_ready = threading.Condition()
         self._control_lock = threading.Lock()
@@ -96,13 +95,15 @@ class SimDevice:
         self._reader.start()
 
     def _drain(self) -> None:
+        # The simulator reports every rig event here (moves, exposure samples, card
+        # writes): thousands a session. Only the control channel's acks concern the host,
+        # and parsing the rest cost the runner's process several ms per capture.
         for line in self._proc.stdout:  # type: ignore[union-attr]
-            if line.startswith("{"):
+            if line.startswith("{") and '"ack"' in line:
                 try:
                     ev = json.loads(line)
                 except ValueError:
                     continue
-                self.events.append(ev)
                 if ev.get("ev") == "ack":
                     with self._ack_ready:
                         self._acks.append(ev)

@@ -58,6 +58,8 @@ STATES = ("ready", "running", "pausing", "paused", "complete", "suspended", "abo
 
 # The dwell the runner sends while it waits long for the camera (see _ping_while_waiting).
 WAIT_DWELL_MS = 250
+# At most this share of the runner's time goes on rewriting dataset.yaml while it runs.
+MANIFEST_COST_SHARE = 0.02
 
 
 @dataclass
@@ -422,7 +424,10 @@ class RunEngine:
                     continue
                 return
             while len(self._outstanding) >= self.buffer_frames:
-                self._collect(block=True)
+                # Moves are still to come, and they move the rig's clock: no dwell here
+                # (on a simulator whose idle clock is stopped, a dwell while its camera
+                # renders would add rig time the real rig would not spend).
+                self._collect(block=True, dwell=False)
             self._check_disk()
             self._take(shot)
             if shot.kind == "capture":
@@ -676,7 +681,7 @@ class RunEngine:
                 self._arrivals.put(exc)
             self._ingest_stop.wait(0.02)
 
-    def _collect(self, *, block: bool) -> None:
+    def _collect(self, *, block: bool, dwell: bool = True) -> None:
         """Matches arrived frames; with block, waits for at least one (or a missing-frame timeout)."""
         t0 = time.perf_counter()
         while True:
@@ -686,7 +691,7 @@ class RunEngine:
                 if not block:
                     return
                 self._check_missing()
-                self._ping_while_waiting()
+                self._ping_while_waiting(dwell=dwell)
                 with self._lock:
                     if self._abort:
                         raise SessionAborted("aborted by the operator")
@@ -703,18 +708,19 @@ class RunEngine:
             except queue.Empty:
                 return
 
-    def _ping_while_waiting(self) -> None:
+    def _ping_while_waiting(self, *, dwell: bool = True) -> None:
         """Waiting long for the camera, the runner checks now and then that the board is
-        still there, so a lost board is found while waiting, not after. The check is a
-        short dwell: on the rig it costs nothing (the host waits anyway), and a simulator
-        whose idle clock is stopped (`--speed 0`) lets the camera's card write run on,
-        so the last shot's frame still arrives (with M105, which takes no rig time, it
-        never did)."""
+        still there, so a lost board is found while waiting, not after. With nothing left
+        to move (the last frames, frames owed from before a resume) the check is a short
+        dwell: on the rig it costs nothing (the host waits anyway), and a simulator whose
+        idle clock is stopped (`--speed 0`) lets the camera's card write run on, so the
+        last shot's frame still arrives (with M105, which takes no rig time, it never
+        did). Otherwise it is M105, which takes no rig time."""
         now = time.monotonic()
         if self._link is None or now - max(self._last_arrival, self._last_ping) < 1.0:
             return
         self._last_ping = now
-        self._send(f"G4 P{WAIT_DWELL_MS}")
+        self._send(f"G4 P{WAIT_DWELL_MS}" if dwell else "M105")
 
     def _match(self, item: FrameCheck | BaseException) -> None:
         if isinstance(item, BaseException):
@@ -900,11 +906,17 @@ class RunEngine:
         return event
 
     def _write_manifest(self, *, force: bool) -> None:
+        # The manifest is derived from the whole journal, so each rewrite costs in
+        # proportion to the session (0.15 s at 121 captures, 0.6 s at 484). While
+        # running, rewrites are spaced to at least MANIFEST_COST_SHARE⁻¹ times the
+        # last one's cost as well as manifest_every_s: at a fixed 2 s interval the
+        # rewrites were most of the runner's CPU on a long session.
         now = time.monotonic()
-        if not force and now - self._manifest_at < self.options.manifest_every_s:
+        if not force and now < self._manifest_at:
             return
-        self._manifest_at = now
         write_manifest(self.dataset, self.rig, self.plan, self._records)
+        done = time.monotonic()
+        self._manifest_at = done + max(self.options.manifest_every_s, (done - now) / MANIFEST_COST_SHARE)
 
     def _set_state(self, new: str) -> None:
         if new != self._run_state:
