@@ -34,6 +34,7 @@ class NoisyRun:
     wall_s: float
     damaged: list[tuple[str, str]]
     link_stats: dict[str, int]
+    sim_s: float | None = None  # the simulator's clock at the end, when the caller asks it
 
     @property
     def resends_per_line(self) -> float:

@@ -2,17 +2,30 @@
 through the corrupting relay, 10 seeds at 0.1 % and at 1 % corrupted bytes with 0.1 %
 dropped lines, on the twin and on the firmware in simavr (as fast as it runs), plus
 three seeds at 5 %. For each cell: runs finished, wrong shots (must be 0), resends per
-session line, re-moves, and wall time. The baseline is the same session with no damage.
+session line, re-moves, wall time and simulated time. The baseline is the same session
+with no damage.
 
-Run: `.venv/bin/python -m pytest -q tests/bench/bench_noisy_link.py -s` (the firmware
-runs take a minute or two each; `make test` runs the twin matrix and one firmware seed).
+Run: `nice -n 10 .venv/bin/python -m pytest -q tests/bench/bench_noisy_link.py -s`
+(a firmware run takes about its simulated time, ~140 s, at load 4 on 2 cores and two to
+three times that at load 12, so 24 firmware runs take 1-1.5 h; `make test` runs the twin
+matrix and one firmware seed). `BTFRIG_NOISY_SIDES=firmware` runs one side only. Each
+run is appended as one JSON line to `build/bench-noisy-link.jsonl` (or `$BTFRIG_NOISY_LOG`) as it ends;
+`BTFRIG_NOISY_FROM_LOG=1` writes the section from that log without running anything
+(for a matrix cut short: the table then says how many runs each cell had).
+
+The table is written before the checks, so a failing run still leaves its figures
+(and its message) in docs/benchmarks.md; the test then fails naming it.
 """
 
 from __future__ import annotations
 
+import json
+import os
 import statistics
+import time
 from pathlib import Path
 
+from btfrig.link.plan_gcode import session_gcode
 from btfrig_sim.simavr import SimavrRig
 from btfrig_sim.twin.rig import TwinRig
 from tests.bench.report import write_section
@@ -21,37 +34,69 @@ from tests.simrun import quick_filipA_plan
 
 SEEDS = range(10)
 DROP = 0.001
+CELLS = ((0.0, range(1)), (0.001, SEEDS), (0.01, SEEDS), (0.05, range(3)))
+SIDES = ("twin", "firmware (simavr)")
+LOG = Path(os.environ.get("BTFRIG_NOISY_LOG") or Path(__file__).resolve().parents[2] / "build" / "bench-noisy-link.jsonl")
 
 
-def _cell(runs, plan) -> str:
-    done = sum(r.finished for r in runs)
-    wrong = sum(len(wrong_shots(r, plan)) for r in runs)
-    rpl = [r.resends_per_line for r in runs]
-    wall = [r.wall_s for r in runs]
-    removes = sum(r.removes for r in runs)
-    return (f"{done}/{len(runs)} | {wrong} | {statistics.mean(rpl):.3f} ({min(rpl):.3f}..{max(rpl):.3f}) | "
-            f"{removes} | {statistics.mean(wall):.1f} ({min(wall):.1f}..{max(wall):.1f})")
+def _span(values: list[float], fmt: str) -> str:
+    return f"{statistics.mean(values):{fmt}} ({min(values):{fmt}}..{max(values):{fmt}})"
 
 
-def test_noisy_link_matrix(rig_path: Path, firmware_elf: Path, tmp_path: Path) -> None:
-    rig, plan = quick_filipA_plan(rig_path, tmp_path)
-    sims = {"twin": lambda: TwinRig(rig), "firmware (simavr)": lambda: SimavrRig(firmware_elf, rig)}
+def _cell(records: list[dict]) -> str:
+    done = sum(r["finished"] for r in records)
+    wrong = sum(len(r["wrong"]) for r in records)
+    removes = sum(r["removes"] for r in records)
+    sim = [r["sim_s"] for r in records if r.get("sim_s") is not None]
+    return " | ".join([f"{done}/{len(records)}", str(wrong), _span([r["resends_per_line"] for r in records], ".3f"),
+                       str(removes), _span([r["wall_s"] for r in records], ".1f"), _span(sim, ".1f") if sim else "—"])
+
+
+def _load() -> str:
+    return "/".join(f"{x:.1f}" for x in os.getloadavg())
+
+
+def _record(name: str, corrupt: float, seed: int, run, wrong: list[str]) -> dict:
+    return {"sim": name, "corrupt": corrupt, "seed": seed, "finished": run.finished, "error": run.error,
+            "wrong": wrong, "resends_per_line": run.resends_per_line, "removes": run.removes,
+            "reshoots": run.reshoots, "wall_s": run.wall_s, "sim_s": run.sim_s,
+            "link": run.link_stats, "load": _load(), "time": time.strftime("%Y-%m-%d %H:%M:%S")}
+
+
+def _problems(r: dict) -> list[str]:
+    where = f"{r['sim']} {r['corrupt']:.1%} seed {r['seed']}"
+    out = [f"{where}: wrong shots {r['wrong'][:3]}"] if r["wrong"] else []
+    if r["corrupt"] < 0.05 and not r["finished"]:
+        out.append(f"{where}: did not finish: {r['error']}")
+    if not r["finished"] and (not r["error"] or "\n" in r["error"]):
+        out.append(f"{where}: stopped without a one-line message")
+    return out
+
+
+def write_report(records: list[dict], lines: int) -> None:
+    """The section of docs/benchmarks.md, from the runs' records (as logged) and the
+    session's number of G-code lines."""
     rows = ["| simulator | corrupted bytes | finished | wrong shots | resends per line, mean (min..max) | "
-            "re-moves | wall s, mean (min..max) |", "|---|---:|---:|---:|---:|---:|---:|"]
-    for name, make in sims.items():
-        for corrupt, seeds in ((0.0, range(1)), (0.001, SEEDS), (0.01, SEEDS), (0.05, range(3))):
-            runs = []
-            for seed in seeds:
-                with make() as sim:
-                    runs.append(run_noisy(sim, rig, plan, corrupt=corrupt, drop=DROP if corrupt else 0.0, seed=seed))
-                print(name, corrupt, seed, runs[-1].finished, runs[-1].error[:100], f"{runs[-1].wall_s:.1f} s",
-                      flush=True)
-            for r in runs:
-                assert wrong_shots(r, plan) == [], (name, corrupt, r.seed)
-                if corrupt < 0.05:
-                    assert r.finished, (name, corrupt, r.seed, r.error)
-            rows.append(f"| {name} | {corrupt:.1%} | " + _cell(runs, plan) + " |")
-    lines = runs[0].lines
+            "re-moves | wall s, mean (min..max) | simulated s, mean (min..max) |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    notes = []
+    for name in SIDES:
+        mine = [r for r in records if r["sim"] == name]
+        if not mine:
+            continue
+        for corrupt, seeds in CELLS:
+            cell = [r for r in mine if r["corrupt"] == corrupt]
+            if cell:
+                rows.append(f"| {name} | {corrupt:.1%} | " + _cell(cell) + " |")
+            if len(cell) < len(seeds):
+                notes.append(f"- {name}, {corrupt:.1%}: {len(cell)} of {len(seeds)} runs (the matrix was cut short).")
+            notes += [f"- {name}, 5 %, seed {r['seed']}: stopped with `{r['error']}`"
+                      for r in cell if corrupt >= 0.05 and not r["finished"]]
+        loads = [r["load"] for r in mine]
+        when = f" from {mine[0]['time']} to {mine[-1]['time']} UTC" if "time" in mine[0] else ""
+        notes.append(f"- {name}: {sum(r['wall_s'] for r in mine):.0f} s of runs{when}; load average (1/5/15 min) "
+                     f"after each run from {loads[0]} to {loads[-1]}, at most "
+                     f"{max(float(x.split('/')[0]) for x in loads):.1f} (1 min).")
     write_section("noisy-link", "\n".join([
         "## Noisy link (`tests/bench/bench_noisy_link.py`)", "",
         f"The filipA x filipA session ({lines} G-code lines, 121 captures, quick rig settings) through "
@@ -60,5 +105,39 @@ def test_noisy_link_matrix(rig_path: Path, firmware_elf: Path, tmp_path: Path) -
         "(`M114`) and every shot (the shutter counter). 'Wrong shots' compares the simulator's own shutter "
         "events (physical motor steps) with the plan, capture by capture. Resends per line count every "
         "copy sent again (line errors, silences) over the session's lines; the verification queries "
-        "(M114, M241, M503) are extra lines. At 5 % a run may stop with a message (too many garbled copies "
-        "of one line); it never shoots wrong.", "", *rows, ""]))
+        "(M114, M241, M503) are extra lines. Simulated time is the simulator's clock at the end of the "
+        "run. The twin's waits take no wall time; the firmware runs in simavr as fast as the machine lets "
+        "it (not paced to real time), so its wall time is its simulated time stretched by the machine's "
+        "load. At 5 % a run may stop with a message (too many garbled copies of one line); it never "
+        "shoots wrong.", "", *rows, "", *notes, ""]))
+
+
+def test_noisy_link_matrix(rig_path: Path, firmware_elf: Path, tmp_path: Path) -> None:
+    rig, plan = quick_filipA_plan(rig_path, tmp_path)
+    lines = len(session_gcode(plan, rig))
+    if os.environ.get("BTFRIG_NOISY_FROM_LOG"):
+        records = [json.loads(line) for line in LOG.read_text().splitlines() if line.strip()]
+        write_report(records, lines)
+        problems = [p for r in records for p in _problems(r)]
+        assert not problems, problems
+        return
+    makers = {"twin": lambda: TwinRig(rig), "firmware (simavr)": lambda: SimavrRig(firmware_elf, rig)}
+    wanted = os.environ.get("BTFRIG_NOISY_SIDES", "twin,firmware").split(",")
+    LOG.parent.mkdir(parents=True, exist_ok=True)
+    LOG.write_text("")
+    records = []
+    for name in SIDES:
+        if name.split()[0] not in wanted:
+            continue
+        for corrupt, seeds in CELLS:
+            for seed in seeds:
+                with makers[name]() as sim:
+                    run = run_noisy(sim, rig, plan, corrupt=corrupt, drop=DROP if corrupt else 0.0, seed=seed)
+                    run.sim_s = sim.sync()  # the simulator's own clock at the end
+                records.append(_record(name, corrupt, seed, run, wrong_shots(run, plan)))
+                with LOG.open("a") as f:
+                    f.write(json.dumps(records[-1]) + "\n")
+                print(name, corrupt, seed, run.finished, run.error[:100], f"{run.wall_s:.1f} s", flush=True)
+    write_report(records, lines)
+    problems = [p for r in records for p in _problems(r)]
+    assert not problems, problems
