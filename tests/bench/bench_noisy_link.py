@@ -6,9 +6,9 @@ session line, re-moves, wall time and simulated time. The baseline is the same s
 with no damage.
 
 Run: `nice -n 10 .venv/bin/python -m pytest -q tests/bench/bench_noisy_link.py -s`
-(a firmware run takes about its simulated time, ~140 s, at load 4 on 2 cores and two to
-three times that at load 12, so 24 firmware runs take 1-1.5 h; `make test` runs the twin
-matrix and one firmware seed). `BTFRIG_NOISY_SIDES=firmware` runs one side only. Each
+(a firmware run is 140-200 simulated seconds; simavr runs 2-3x real time at load 4 on 2
+cores and about half of real time at load 12, so the 24 firmware runs took 53 min on a
+shared machine; `make test` runs the twin matrix and one firmware seed). `BTFRIG_NOISY_SIDES=firmware` runs one side only. Each
 run is appended as one JSON line to `build/bench-noisy-link.jsonl` (or `$BTFRIG_NOISY_LOG`) as it ends;
 `BTFRIG_NOISY_FROM_LOG=1` writes the section from that log without running anything
 (for a matrix cut short: the table then says how many runs each cell had).
