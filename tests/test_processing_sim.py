@@ -25,17 +25,32 @@ from btfrig.processing.store import STORE_NAME
 
 from .processing_sim import camera, make_calibration, make_dataset, make_plan
 
-# A spread of the plan: frontal, θo = 60° at two azimuths, θo = 75° (the pose fallback).
-CAPTURES = [0, 40, 63, 120]
-MAX_MARKER_RMS_TEXELS = 0.25
-MAX_POSE_RMS_TEXELS = 1.0  # limited by the calibrated camera pose (docs/processing.md)
+# A spread of the plan, named by the scheme's requested (θi, φi, θo, φo) so that a change of
+# the plan's capture order does not silently swap the views: frontal, 45° (markers to
+# start from), 60° and 75° with the sample's edges along the pixel rows (the pose to start
+# from), and a grazing 75° pair at an azimuth.
+VIEWS = ((0, 0, 0, 0), (0, 0, 45, 0), (0, 0, 60, 0), (0, 0, 75, 0), (75, 240, 75, 120))
+MAX_RMS_TEXELS = 0.25  # the issue's target, for every view (docs/processing.md)
 
 
-def min_psnr_db(theta_o: float) -> float:
-    """The PSNR floor by view: foreshortening lowers the resolution across the view."""
-    # Beyond 70° the floor is 15 dB: with frames integrated over the exposure window (the
-    # camera-timing work) a 75° view measured 16.1 dB in a fresh-clone CI run (was 21-24.6).
-    return 25.0 if theta_o < 20 else (20.0 if theta_o < 50 else (17.0 if theta_o < 70 else 15.0))
+def min_psnr_db(view: tuple) -> float:
+    """The PSNR floor of each view: 1 dB under what it measured (docs/processing.md, 2026-12-20).
+
+    The figure falls with obliquity and towards the specular direction: the camera's
+    pixel spans more of the sample across the view than the 0.1 mm texel, and the Bayer
+    mosaic samples red and blue at half the rate (colour moiré on the wales), so the
+    floor is the camera's resolution, not registration.
+    """
+    return {(0, 0, 0, 0): 32.5, (0, 0, 45, 0): 23.6, (0, 0, 60, 0): 22.2, (0, 0, 75, 0): 18.7,
+            (75, 240, 75, 120): 15.1}[view]
+
+
+def _capture_indices(plan_file) -> list[int]:
+    from btfrig.planning.plan_file import load_plan
+
+    plan = load_plan(plan_file)
+    index = {tuple(int(round(v)) for v in c.requested.as_tuple()): c.index for c in plan.captures}
+    return sorted(index[v] for v in VIEWS)
 
 
 @pytest.fixture(scope="module")
@@ -43,9 +58,10 @@ def work(tmp_path_factory):
     root = tmp_path_factory.mktemp("processing")
     cal = make_calibration(root / "cal", downscale=4)
     plan = make_plan(root)
-    ds = make_dataset(root / "ds", plan, captures=CAPTURES, downscale=4)
+    captures = _capture_indices(plan)
+    ds = make_dataset(root / "ds", plan, captures=captures, downscale=4)
     summary = process_dataset(ds.root, cal, workers=2)
-    return {"root": root, "cal": cal, "plan": plan, "ds": ds, "summary": summary}
+    return {"root": root, "cal": cal, "plan": plan, "ds": ds, "summary": summary, "captures": captures}
 
 
 def test_calibration_quality_figures(work):
@@ -67,7 +83,7 @@ def test_textures_match_the_ground_truth(work):
     from btfrig_sim.camera import read_capture_info
 
     summary, ds = work["summary"], work["ds"]
-    assert sorted(summary.processed) == CAPTURES and not summary.failed
+    assert sorted(summary.processed) == work["captures"] and not summary.failed
     cal = load_calibration(work["cal"])
     truth = camera(work["root"] / "truth2", downscale=4)
     store = zarr.open_group(str(ds.root / STORE_NAME), mode="r")
@@ -75,8 +91,12 @@ def test_textures_match_the_ground_truth(work):
     g = np.linspace(-48, 48, 9)
     xx, yy = np.meshgrid(g, g)
     pts = np.column_stack([xx.ravel(), yy.ravel()])
+    from btfrig.planning.plan_file import load_plan
+
+    plan = load_plan(work["plan"])
     methods = {}
-    for c in CAPTURES:
+    for c in work["captures"]:
+        view = tuple(int(round(v)) for v in plan.captures[c].requested.as_tuple())
         frame = ds.root / f"raw/capture-{c:05d}.dng"
         sim = read_capture_info(frame)["simulation"]
         record = processed["captures"][str(c)]
@@ -84,15 +104,17 @@ def test_textures_match_the_ground_truth(work):
         true_px = truth.project_sample_points(sim["joint_deg"], np.column_stack([pts, np.zeros(len(pts))]))
         err = registration_error_texels(true_px, pts, h, cal.geometry)
         rms = float(np.sqrt(np.mean(err**2)))
-        methods[c] = record["registration"]
-        limit = MAX_MARKER_RMS_TEXELS if record["registration"] == "markers" else MAX_POSE_RMS_TEXELS
-        assert rms < limit, (c, record["registration"], rms)
+        methods[view] = record["registration"]
+        assert rms < MAX_RMS_TEXELS, (view, record["registration"], rms)
         ti, pi = angles(np.array(sim["wi_sample"]))
         to, po = angles(np.array(sim["wo_sample"]))
         gt = truth.fabric.btf(ti, pi, to, po, texel_mm=100 / 1024)
         tex = np.asarray(store["textures"][c], np.float32)
-        assert texture_psnr(tex, gt) > min_psnr_db(to), c
-    assert "markers" in methods.values() and "pose" in methods.values()  # θo = 75° hides the markers' shape
+        psnr = texture_psnr(tex, gt)
+        assert psnr > min_psnr_db(view), (view, psnr)
+    # Every view was refined by the holder fit; where the markers are too oblique the fit started from the pose.
+    assert set(methods.values()) == {"markers+fit", "pose+fit"}, methods
+    assert methods[(0, 0, 0, 0)] == "markers+fit" and methods[(0, 0, 75, 0)] == "pose+fit"
     assert store.attrs["calibration"]["sha256"] == cal.sha256
 
 
@@ -109,7 +131,7 @@ def test_rerun_is_idempotent_and_resumes_after_a_crash(work):
     ds = work["ds"]
     chunks = {c: r["chunks_sha256"] for c, r in _journal(ds.root).items()}
     again = process_dataset(ds.root, workers=1)  # the calibration recorded last time
-    assert again.processed == [] and sorted(again.skipped) == CAPTURES
+    assert again.processed == [] and sorted(again.skipped) == work["captures"]
     # A crash after the chunk of the last capture but before its journal line was complete:
     lines = (ds.root / PROCESSING_JOURNAL).read_bytes().split(b"\n")
     last_processed = max(i for i, line in enumerate(lines) if b'"processed"' in line)
@@ -155,7 +177,7 @@ def test_btf_extractor_reads_our_ubo2003_export(work, tmp_path):
     plan = load_plan(work["ds"].root / "plan.yaml")
     store = zarr.open_group(str(work["ds"].root / STORE_NAME), mode="r")
     want = {}
-    for c in CAPTURES:
+    for c in work["captures"]:
         a = " ".join(str(int(round(v))) for v in plan.captures[c].requested.as_tuple())
         want[a] = srgb8(np.asarray(store["tiles"][c], np.float32)).astype(float).mean(axis=(0, 1))
     assert set(got) == set(want)
@@ -173,12 +195,12 @@ def test_npz_and_tiff_exports(work, tmp_path):
     assert main(["export", str(ds), "--format", "tiff", "-o", str(tmp_path / "tif"), "--quiet"]) == 0
     store = zarr.open_group(str(ds / STORE_NAME), mode="r")
     with np.load(tmp_path / "c.btf.npz") as z:
-        assert z["images"].shape == (len(CAPTURES), 256, 256, 3) and z["angles"].shape == (len(CAPTURES), 4)
-        np.testing.assert_array_equal(z["captures"], CAPTURES)
-        np.testing.assert_allclose(z["angles"], np.asarray(store["angles_deg"][:])[CAPTURES])
-    tif = tifffile.imread(tmp_path / "tif" / f"capture-{CAPTURES[1]:05d}.tif")
+        assert z["images"].shape == (len(work["captures"]), 256, 256, 3) and z["angles"].shape == (len(work["captures"]), 4)
+        np.testing.assert_array_equal(z["captures"], work["captures"])
+        np.testing.assert_allclose(z["angles"], np.asarray(store["angles_deg"][:])[work["captures"]])
+    tif = tifffile.imread(tmp_path / "tif" / f"capture-{work['captures'][1]:05d}.tif")
     assert tif.dtype == np.uint16 and tif.shape == (1024, 1024, 3)
-    tex = np.asarray(store["textures"][CAPTURES[1]], np.float32)
+    tex = np.asarray(store["textures"][work["captures"][1]], np.float32)
     # A 16-bit TIFF holds no negative values: noise below the dark level is clipped to 0.
     np.testing.assert_allclose(tif / 65535 * 2.0 / np.pi, np.clip(tex, 0, None), atol=2e-4 + 2e-3 * tex.max())
 
@@ -190,7 +212,7 @@ def test_dask_cluster_gives_the_same_textures_as_the_local_pool(work, tmp_path):
     shutil.copytree(work["ds"].root, copy, ignore=shutil.ignore_patterns(STORE_NAME, PROCESSING_JOURNAL, PROCESSING_MANIFEST))
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         summary = process_dataset(copy, work["cal"], scheduler=cluster.scheduler_address)
-    assert sorted(summary.processed) == CAPTURES
+    assert sorted(summary.processed) == work["captures"]
     local = {c: r["chunks_sha256"] for c, r in _journal(work["ds"].root).items()}
     remote = {c: r["chunks_sha256"] for c, r in _journal(copy).items()}
     assert remote == local
@@ -199,13 +221,13 @@ def test_dask_cluster_gives_the_same_textures_as_the_local_pool(work, tmp_path):
 def test_a_frame_that_is_not_a_raw_is_recorded_and_the_rest_processed(work, tmp_path):
     copy = tmp_path / "ds"
     shutil.copytree(work["ds"].root, copy, ignore=shutil.ignore_patterns(STORE_NAME, PROCESSING_JOURNAL, PROCESSING_MANIFEST))
-    bad = copy / f"raw/capture-{CAPTURES[0]:05d}.dng"
+    bad = copy / f"raw/capture-{work['captures'][0]:05d}.dng"
     bad.write_bytes(b"not a raw" * 1000)
     code = main(["process", str(copy), "--calibration", str(work["cal"]), "--workers", "1", "--json"])
     assert code == 1
     manifest = json.loads((copy / PROCESSING_MANIFEST).read_text())
-    assert "not a camera RAW" in manifest["failed"][str(CAPTURES[0])]
-    assert sorted(int(c) for c in manifest["captures"]) == CAPTURES[1:]
+    assert "not a camera RAW" in manifest["failed"][str(work["captures"][0])]
+    assert sorted(int(c) for c in manifest["captures"]) == work["captures"][1:]
     assert bad.read_bytes() == b"not a raw" * 1000  # the original is left as it was
 
 

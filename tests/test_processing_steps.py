@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import doctest
 import importlib
+import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -158,3 +160,61 @@ def test_process_and_export_refuse_a_folder_that_is_not_a_dataset(tmp_path):
         main(["process", str(tmp_path)])
     with pytest.raises(BtfrigError, match="no textures.zarr; run `btfrig process"):
         main(["export", str(tmp_path), "--format", "npz", "-o", str(tmp_path / "x.npz"), "--quiet"])
+
+
+def _true_geometry(cam):
+    from btfrig.processing.geometry import GeometryCalibration
+
+    rvec, tvec = cam.pose.rvec_tvec
+    return GeometryCalibration(cam.camera_matrix, cam.dist_coeffs, cam.intrinsics.width, cam.intrinsics.height, 0.0, 0,
+                               1.0, world_to_camera_rvec=np.asarray(rvec).ravel(), world_to_camera_tvec=np.asarray(tvec).ravel())
+
+
+@pytest.mark.parametrize("joints", [{"S1": 0.0, "S2": 0.0, "S3": 0.0, "S4": 75.0},  # edges along the pixel rows
+                                    {"S1": 20.0, "S2": -15.0, "S3": 30.0, "S4": 60.0}])
+def test_holder_fit_brings_a_start_a_texel_off_to_a_small_fraction_of_one(cam, joints):
+    from btfrig.planning.kinematics import sample_rotation
+    from btfrig.processing.accuracy import registration_error_texels
+    from btfrig.processing.frame import refine_with_holder
+    from btfrig.processing.registration import HolderMarkers, homography_from_pose, pose_from_kinematics
+    from btfrig.rig import load_rig
+
+    from .processing_sim import RIG_FILE
+
+    rig = load_rig(RIG_FILE)
+    geo = _true_geometry(cam)
+    frame = read_mosaic(cam.capture(joints, True, 5.0))
+    true_h = homography_from_pose(geo, *pose_from_kinematics(geo, sample_rotation(rig, joints)))
+    g = np.linspace(-48, 48, 9)
+    pts = np.column_stack([a.ravel() for a in np.meshgrid(g, g)])
+    true_px = cam.project_sample_points(joints, np.column_stack([pts, np.zeros(len(pts))]))
+    assert np.sqrt(np.mean(registration_error_texels(true_px, pts, true_h, geo) ** 2)) < 0.01  # the pose is exact here
+    # Start from a pose 0.05° off in tilt and 0.1 mm off sideways: about a texel at this view.
+    tilt = cv2.Rodrigues(np.array([math.radians(0.05), 0.0, 0.0]))[0]
+    start = homography_from_pose(geo, *pose_from_kinematics(geo, tilt @ sample_rotation(rig, joints)))
+    start = np.array([[1, 0, 0.4], [0, 1, 0], [0, 0, 1.0]]) @ start
+    before = np.sqrt(np.mean(registration_error_texels(true_px, pts, start, geo) ** 2))
+    info = {}
+    fitted = refine_with_holder(frame, start, geo, HolderMarkers.from_rig(rig), tuple(rig.sample.size_mm), info)
+    after = np.sqrt(np.mean(registration_error_texels(true_px, pts, fitted, geo) ** 2))
+    assert before > 0.5, before
+    assert after < 0.1, (before, after, info)
+    assert info["holder_fit"]["converged"] and info["holder_fit"]["residual"] < 0.1
+
+
+def test_holder_fit_keeps_the_start_when_the_model_does_not_match(cam):
+    from btfrig.planning.kinematics import sample_rotation
+    from btfrig.processing.frame import refine_with_holder
+    from btfrig.processing.registration import HolderMarkers, homography_from_pose, pose_from_kinematics
+    from btfrig.rig import load_rig
+
+    from .processing_sim import RIG_FILE
+
+    rig = load_rig(RIG_FILE)
+    geo = _true_geometry(cam)
+    joints = {"S1": 0.0, "S2": 0.0, "S3": 0.0, "S4": 30.0}
+    frame = read_mosaic(cam.capture_target("white", sim_time_s=7.0))  # a white card: no holder to fit
+    start = homography_from_pose(geo, *pose_from_kinematics(geo, sample_rotation(rig, joints)))
+    info = {}
+    assert refine_with_holder(frame, start, geo, HolderMarkers.from_rig(rig), tuple(rig.sample.size_mm), info) is start
+    assert info["holder_fit"]["residual"] > 0.2 or not info["holder_fit"]["converged"]

@@ -11,7 +11,7 @@ Figures, all from one run (the "processing" section of docs/benchmarks.md):
   a textures.zarr chunk; median of the repeats, interleaved with the baseline's;
 - the rig's time per capture (filipA × filipA plan: motion + exposure + card write per
   capture), which processing must stay under so a session never waits for it;
-- peak resident memory of a fresh process that processes the frame once and five
+- peak resident memory (VmHWM) of a fresh process that processes the frame once and five
   times: the same, so memory does not grow with the number of frames.
 
 Targets: ours ≤ 1.5 × the baseline, and its CPU seconds < the rig's time per capture.
@@ -53,15 +53,21 @@ from tests.processing_sim import make_plan
 REPEATS = 3
 POSE = {"S1": 20.0, "S2": -15.0, "S3": 30.0, "S4": 45.0}
 
+# The probe reads its own high-water mark (VmHWM) from /proc: getrusage's ru_maxrss of a
+# child started from this process carries over the parent's peak (Linux keeps it across
+# fork and exec), and this one rendered a 24 MP frame: that is where the 2.9 GB once
+# reported came from. Figures: after loading the inputs, after one frame, after four more.
 MEMORY_PROBE = """
-import pickle, resource, sys, json
+import pickle, re, sys, json
 from btfrig.processing.frame import process_frame
+def hwm():
+    return int(re.search(r"VmHWM:\\s+(\\d+)", open("/proc/self/status").read()).group(1)) / 1024
 args = pickle.load(open(sys.argv[1], "rb"))
-peaks = []
+peaks = [hwm()]
 for n in (1, 4):
     for _ in range(n):
         process_frame(args["path"], args["cal"], **args["kw"])
-    peaks.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+    peaks.append(hwm())
 print(json.dumps(peaks))
 """
 
@@ -148,12 +154,16 @@ Load average during the run: {load:.1f} on {os.cpu_count()} cores. Wall times st
 alike, hence the ratio); the CPU seconds do not, and one core's worth of them per frame is what has to stay
 under the rig's time per capture (with a pool of one worker per core there is twice that).
 
-Peak resident memory of a fresh process processing the frame once: {peaks[0]:.0f} MB; after four more: {peaks[1]:.0f} MB
-(the pipeline keeps at most 2 × workers frames in flight, so a dataset's size does not change this).
+Peak resident memory (VmHWM) of a fresh process: {peaks[0]:.0f} MB with its inputs loaded (the calibration and
+the master dark with its pattern: a worker holds them once), {peaks[1]:.0f} MB after processing the frame once,
+{peaks[2]:.0f} MB after four more: the frame itself adds {peaks[1] - peaks[0]:.0f} MB at its peak (the 96 MB float
+mosaic, LibRaw's buffer while reading, the windows around the sample and the holder). The pipeline keeps at most
+2 × workers frames in flight, so a dataset's size does not change this.
 Rerun: `.venv/bin/python -m pytest -q -s tests/bench/bench_processing.py`.
 """)
     print(f"processing: baseline {base:.2f} s, ours {mine:.2f} s (cpu {cpu:.2f} s), ratio {ratio:.2f}, rig {per_capture:.2f} s/capture, peak {peaks}")
     assert ratio <= 1.5
     assert cpu < per_capture
-    assert peaks[1] < peaks[0] * 1.1
+    assert peaks[2] < peaks[1] * 1.1
+    assert peaks[1] - peaks[0] < 600  # MB for one 24 MP frame (about 390 measured on 2026-12-20)
 

@@ -172,18 +172,29 @@ def entropy_dark_scale(
     """
     if target.shape != dark.shape:
         raise ProcessingError(f"dark scale: target {target.shape} and dark {dark.shape} differ in size")
-    h = target.shape[0]
+    h, w = target.shape
     rows = np.unique(np.linspace(0, h - 1, min(h, max_rows)).round().astype(int))
-    t = _same_colour_highpass(np.asarray(target, np.float32), rows)
-    d = _same_colour_highpass(np.asarray(dark, np.float32), rows)
+    # The high-passes are built a block of rows at a time: on a 24 MP frame the
+    # whole-array intermediates were some 190 MB.
+    t = np.empty((len(rows), w), np.float32)
+    d = np.empty((len(rows), w), np.float32)
+    block = 64
+    for b in range(0, len(rows), block):
+        t[b:b + block] = _same_colour_highpass(np.asarray(target), rows[b:b + block])
+        d[b:b + block] = _same_colour_highpass(np.asarray(dark), rows[b:b + block])
     moving = d != 0
     if not moving.any():
         return 1.0  # no pattern to scale: any K gives the same image
     ts, ds = t[moving].astype(np.float64), d[moving].astype(np.float64)
-    static = np.floor(t[~moving]).astype(np.int64)
-    lo = min(int(static.min(initial=0)), int(np.floor(np.min(ts - k_max * np.maximum(ds, 0))) - 1), int(np.floor(ts.min())) - 1)
-    hi = max(int(static.max(initial=0)), int(np.ceil(np.max(ts - k_max * np.minimum(ds, 0)))) + 1, int(np.ceil(ts.max())) + 1)
-    base = np.bincount(static - lo, minlength=hi - lo + 1).astype(np.float64)
+    fixed_lo = min((float(t[b:b + block][~moving[b:b + block]].min(initial=0.0)) for b in range(0, len(rows), block)))
+    fixed_hi = max((float(t[b:b + block][~moving[b:b + block]].max(initial=0.0)) for b in range(0, len(rows), block)))
+    lo = min(int(np.floor(fixed_lo)), int(np.floor(np.min(ts - k_max * np.maximum(ds, 0))) - 1), int(np.floor(ts.min())) - 1)
+    hi = max(int(np.floor(fixed_hi)), int(np.ceil(np.max(ts - k_max * np.minimum(ds, 0)))) + 1, int(np.ceil(ts.max())) + 1)
+    base = np.zeros(hi - lo + 1, np.float64)
+    for b in range(0, len(rows), block):
+        static = np.floor(t[b:b + block][~moving[b:b + block]]).astype(np.int64) - lo
+        base += np.bincount(static, minlength=base.size)
+    del t, d
     total = base.sum() + ts.size
 
     def entropy(k: float) -> float:

@@ -18,6 +18,7 @@ import numpy as np
 from .calibration import Calibration
 from .dark import MasterDark, entropy_dark_scale, repair_hot_pixels
 from .errors import ProcessingError
+from .holder_fit import HolderLayout, fit_holder
 from .raw import Mosaic, demosaic, read_mosaic
 from .registration import (
     HolderMarkers,
@@ -35,6 +36,10 @@ from .registration import (
 # Beyond this obliquity marker centres are too foreshortened to beat the pose.
 MAX_MARKER_OBLIQUITY_DEG = 50.0
 _DETECT_MAX_WIDTH = 2000  # wider frames are binned 2×2 for the marker search
+# A holder fit whose residual exceeds this share of the ink-to-plate contrast, or that
+# moves the plate's corners further than this, is not trusted (the start is kept).
+MAX_FIT_RESIDUAL = 0.2
+MAX_FIT_SHIFT_MM = 3.0
 
 
 @dataclass
@@ -87,6 +92,64 @@ def find_markers(m: Mosaic, markers: HolderMarkers, *, cleaned: np.ndarray | Non
     return found
 
 
+def _holder_image(m: Mosaic, h: np.ndarray, geo, layout: HolderLayout) -> tuple[np.ndarray, float, float, tuple[int, int]]:
+    """The green image of the window the holder covers (binned 2×2 on wide frames): image, scale, offset, window origin."""
+    hw, hh = layout.holder_mm[0] / 2 + 3, layout.holder_mm[1] / 2 + 3
+    outline = np.array([[x, y, 1.0] for x in np.linspace(-hw, hw, 9) for y in (-hh, hh)] +
+                       [[x, y, 1.0] for y in np.linspace(-hh, hh, 9) for x in (-hw, hw)]).T
+    q = h @ outline
+    und = (q[:2] / q[2]).T
+    px, _ = cv2.projectPoints(np.column_stack([und, np.ones(len(und))]) @ np.linalg.inv(geo.camera_matrix).T,
+                              np.zeros(3), np.zeros(3), geo.camera_matrix, geo.dist_coeffs)
+    px = px.reshape(-1, 2)
+    hgt, wid = m.data.shape
+    x0 = int(max(math.floor(px[:, 0].min()) - 8, 0)) // 2 * 2
+    y0 = int(max(math.floor(px[:, 1].min()) - 8, 0)) // 2 * 2
+    x1 = int(min(math.ceil(px[:, 0].max()) + 8, wid)) // 2 * 2
+    y1 = int(min(math.ceil(px[:, 1].max()) + 8, hgt)) // 2 * 2
+    if x1 - x0 < 8 or y1 - y0 < 8:
+        return np.zeros((0, 0), np.float32), 1.0, 0.0, (0, 0)
+    if wid > _DETECT_MAX_WIDTH:
+        # Binned green: the mean of a 2×2 block's two green photosites, no interpolation.
+        d = m.data[y0:y1, x0:x1]
+        gpos = [(r, c) for r in range(2) for c in range(2) if m.pattern[r, c] == 1]
+        g = sum(d[r::2, c::2] for r, c in gpos) / np.float32(len(gpos))
+        return g, 2.0, 0.5, (x0, y0)
+    g = demosaic(m.data, m.pattern, rows=slice(y0, y1), cols=slice(x0, x1))[..., 1]
+    return g, 1.0, 0.0, (x0, y0)
+
+
+def refine_with_holder(m: Mosaic, h: np.ndarray, geo, markers: HolderMarkers, sample_mm, info: dict) -> np.ndarray:
+    """`h` refined by the holder fit (`holder_fit`), or `h` itself when the fit is not trusted; notes in `info`."""
+    layout = HolderLayout.from_markers(markers, sample_mm)
+    g, scale, offset, (x0, y0) = _holder_image(m, h, geo, layout)
+    if g.size == 0:
+        info["holder_fit"] = "holder outside the frame"
+        return h
+    # The window's pixel (i, j) is full-frame (scale·j + offset + x0, …): fold the window's origin into a shifted calibration.
+    h_window = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]]) @ h
+    fit = fit_holder(g, scale, offset, h_window, _shifted(geo, x0, y0), layout)
+    info["holder_fit"] = {"residual": round(fit.residual, 4), "pixels": fit.pixels, "iterations": fit.iterations,
+                          "shift_mm": round(fit.shift_mm, 4), "converged": fit.converged}
+    if not (fit.converged and fit.residual <= MAX_FIT_RESIDUAL and fit.shift_mm <= MAX_FIT_SHIFT_MM):
+        return h
+    return _unshift(fit.homography, x0, y0)
+
+
+def _shifted(geo, x0: float, y0: float):
+    """The calibration as seen from a window whose top-left pixel is full-frame (x0, y0)."""
+    import dataclasses
+
+    k = geo.camera_matrix.copy()
+    k[0, 2] -= x0
+    k[1, 2] -= y0
+    return dataclasses.replace(geo, camera_matrix=k)
+
+
+def _unshift(h_window: np.ndarray, x0: float, y0: float) -> np.ndarray:
+    return np.array([[1.0, 0, x0], [0, 1.0, y0], [0, 0, 1.0]]) @ h_window
+
+
 def process_frame(
     path,
     calibration: Calibration,
@@ -99,6 +162,7 @@ def process_frame(
     sample_mm: tuple[float, float] = (100.0, 100.0),
     tile_size: int = 256,
     max_marker_obliquity_deg: float = MAX_MARKER_OBLIQUITY_DEG,
+    holder_fit: bool = True,
 ) -> FrameResult:
     """Process one RAW frame of the sample into a normtexture.
 
@@ -164,6 +228,10 @@ def process_frame(
         h = homography_from_pose(geo, r, t)
         method = "pose"
         info["obliquity_deg"] = round(view_obliquity_deg(h, geo), 2)
+    if holder_fit and markers.holder_mm is not None:
+        refined = refine_with_holder(m, h, geo, markers, sample_mm, info)
+        if refined is not h:
+            h, method = refined, f"{method}+fit"
     info["registration"] = method
     info["homography"] = np.round(h, 9).tolist()
 
@@ -186,9 +254,12 @@ def process_frame(
     cy = cv2.resize(map_y, (coarse, coarse), interpolation=cv2.INTER_AREA)
     cx = cv2.resize(map_x, (coarse, coarse), interpolation=cv2.INTER_AREA)
     gain = cv2.resize(calibration.flat.gain(cx, cy), (size, size), interpolation=cv2.INTER_LINEAR)
-    tex = resample(rgb, map_x, map_y, origin=(x0, y0))
-    scale = 1.0 / (exposure_s * calibration.light_intensity * math.pi)  # DN -> π·BTF/π per channel
-    tex = tex / gain * scale.astype(np.float32)
-    tex = cv2.transform(tex, calibration.colour.matrix.T.astype(np.float32))
     info["clipped_fraction"] = round(float(np.mean(rgb >= 0.98 * m.white_dn)), 6)
+    del m, window  # the full mosaic is not needed any more
+    tex = resample(rgb, map_x, map_y, origin=(x0, y0), overwrite=True)
+    del rgb
+    scale = 1.0 / (exposure_s * calibration.light_intensity * math.pi)  # DN -> π·BTF/π per channel
+    tex /= gain
+    tex *= scale.astype(np.float32)
+    tex = cv2.transform(tex, calibration.colour.matrix.T.astype(np.float32))
     return FrameResult(tex, tileable(tex, out=tile_size), h, info)

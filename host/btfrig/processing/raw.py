@@ -181,9 +181,16 @@ def demosaic(mosaic: np.ndarray, pattern: np.ndarray, *, rows: slice | None = No
     key = tuple(tuple(int(v) for v in row) for row in np.asarray(pattern))
     if key not in _CV_BAYER:
         raise NotARawError(f"unsupported Bayer pattern {key}")
-    window = mosaic[r0:r1, c0:c1]
-    u16 = np.clip(window + _PEDESTAL_DN, 0, 65535).round().astype(np.uint16)
-    rgb = cv2.cvtColor(u16, _CV_BAYER[key]).astype(np.float32)
+    # One float temporary, worked in place (a 24 MP frame's window is tens of MB a copy).
+    tmp = mosaic[r0:r1, c0:c1] + np.float32(_PEDESTAL_DN)
+    np.clip(tmp, 0, 65535, out=tmp)
+    np.rint(tmp, out=tmp)
+    u16 = tmp.astype(np.uint16)
+    del tmp
+    rgb16 = cv2.cvtColor(u16, _CV_BAYER[key])
+    del u16
+    rgb = rgb16.astype(np.float32)
+    del rgb16
     rgb -= _PEDESTAL_DN
     y0, x0 = (rows.start or 0) - r0, (cols.start or 0) - c0
     y1 = y0 + ((rows.stop if rows.stop is not None else h) - (rows.start or 0))

@@ -41,6 +41,7 @@ class HolderMarkers:
     size_mm: float
     centres_mm: np.ndarray  # (4, 2)
     dictionary: str
+    holder_mm: tuple[float, float] | None = None  # the plate they sit on (for the holder fit)
 
     @classmethod
     def from_rig(cls, rig) -> "HolderMarkers":
@@ -48,7 +49,8 @@ class HolderMarkers:
         cx = (s.size_mm[0] / 2 + s.holder_mm[0] / 2) / 2
         cy = (s.size_mm[1] / 2 + s.holder_mm[1] / 2) / 2
         centres = np.array([(-cx, cy), (cx, cy), (cx, -cy), (-cx, -cy)], float)
-        return cls(tuple(s.markers.ids), float(s.markers.size_mm), centres, s.markers.dictionary)
+        return cls(tuple(s.markers.ids), float(s.markers.size_mm), centres, s.markers.dictionary,
+                   (float(s.holder_mm[0]), float(s.holder_mm[1])))
 
 
 def detect_markers(gray: np.ndarray, markers: HolderMarkers) -> dict[int, np.ndarray]:
@@ -154,12 +156,14 @@ def texels_of_pixels(points_px: np.ndarray, h_mm_to_undist: np.ndarray, calibrat
     return (q[:2] / q[2]).T
 
 
-def resample(image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, *, origin: tuple[int, int] = (0, 0)) -> np.ndarray:
+def resample(image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, *, origin: tuple[int, int] = (0, 0),
+             overwrite: bool = False) -> np.ndarray:
     """Bilinear resampling of `image` (a window whose top-left pixel is `origin` = (x, y)) at the maps.
 
     Where texels are larger than pixels (a distant or full-resolution view), the image
     is first low-passed by a Gaussian matched to the texel footprint, so the texture is
-    averaged, not aliased.
+    averaged, not aliased. With `overwrite` the low-pass is done in `image`'s own memory
+    (a 24 MP frame's window is some 70 MB).
     """
     ox, oy = origin
     mx, my = map_x - np.float32(ox), map_y - np.float32(oy)
@@ -170,7 +174,8 @@ def resample(image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, *, origin:
     src = image
     if footprint > 1.2:
         sigma = 0.5 * math.sqrt(footprint**2 - 1.0)
-        src = cv2.GaussianBlur(image, (0, 0), sigmaX=sigma, borderType=cv2.BORDER_REPLICATE)
+        src = cv2.GaussianBlur(image, (0, 0), sigmaX=sigma, borderType=cv2.BORDER_REPLICATE,
+                               dst=image if overwrite else None)
     return cv2.remap(src, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
 

@@ -55,6 +55,13 @@ MAX_FRAME = 9999
 TargetKind = Literal["charuco", "colorchecker", "white", "dark"]
 
 
+def _edge_coverage(distance_mm: np.ndarray, sd_mm: float) -> np.ndarray:
+    """The share of a Gaussian footprint of `sd_mm` on the inner side of a straight edge
+    `distance_mm` away (positive inside): the logistic fit to the normal CDF, within 1 %."""
+    z = np.asarray(distance_mm, np.float32) / np.float32(max(sd_mm, 1e-6))
+    return (1.0 / (1.0 + np.exp(np.clip(-1.702 * z, -60, 60)))).astype(np.float32)
+
+
 class CameraError(BtfrigError):
     """A capture request the camera cannot honour (bad pose, exposure, time, target)."""
 
@@ -204,10 +211,11 @@ class SyntheticCamera:
         self.footprint_mm = 1000 * rig.camera.distance_m / self.intrinsics.fx
         try:
             self.markers: MarkerLayout = marker_layout(rig)
-            self._holder = holder_target(rig).prefiltered(TEXTURE_PREFILTER * self.footprint_mm)
+            self._holder = holder_target(rig)
         except ValueError as exc:
             raise CameraError(str(exc)) from None
-        self._targets: dict[str, Target] = {}
+        self._targets: dict[str, Target] = {}  # sharp; prefiltered per view (`_prefiltered`)
+        self._filtered: dict[tuple, Target] = {}
         # Rays are fixed (the camera never moves): computed once.
         self._rays = pixel_rays(self.intrinsics, self.pose).astype(np.float32)
         cos_axis = self._rays @ self.pose.rotation[:, 2].astype(np.float32)
@@ -413,7 +421,7 @@ class SyntheticCamera:
         if pose is not None and joint_deg is not None:
             raise CameraError("capture_target: give either pose or joint_deg, not both")
         if kind not in self._targets:
-            self._targets[kind] = makers[kind]().prefiltered(TEXTURE_PREFILTER * self.footprint_mm)
+            self._targets[kind] = makers[kind]()
         if pose is None:
             pose = TargetPose(sample_rotation(self.rig, joint_deg), np.zeros(3)) if joint_deg is not None else TargetPose()
         rot = np.asarray(pose.rotation, float)
@@ -449,11 +457,18 @@ class SyntheticCamera:
         t = np.where(front, -q[2] / np.where(front, ez, -1.0), 0.0).astype(np.float32)
         x = q[0] + t * e[..., 0]
         y = q[1] + t * e[..., 1]
-        albedo, on_target = scene.target.lookup(x, y)
+        cov = self._footprint_cov(x, y, front)
+        target = self._prefiltered(scene.target, cov)
+        albedo, on_target = target.lookup(x, y)
         on_target &= front
+        # The target's outline seen through the same footprint: its coverage of the pixel.
+        w_mm, h_mm = scene.target.size_mm
+        cover = _edge_coverage(w_mm / 2 - np.abs(x), math.sqrt(cov[0, 0])) * _edge_coverage(h_mm / 2 - np.abs(y), math.sqrt(cov[1, 1]))
+        cover[~front] = 0.0
         cos_i = max(float(rot[:, 2] @ scene.light_world), 0.0)
-        albedo *= np.float32(cos_i / math.pi)
-        albedo[~on_target] = BACKGROUND_ALBEDO / math.pi
+        background = np.float32(BACKGROUND_ALBEDO / math.pi)
+        albedo = albedo * (cover * np.float32(cos_i / math.pi))[..., None] + ((1.0 - cover) * background)[..., None]
+        on_target &= cover > 0.5
         if scene.fabric:
             sw, sh = self.fabric.params.size_mm
             on_fabric = on_target & (np.abs(x) < sw / 2) & (np.abs(y) < sh / 2)
@@ -463,6 +478,29 @@ class SyntheticCamera:
             albedo[on_fabric] = self.fabric.btf_points(x[on_fabric], y[on_fabric], wi, wo).astype(np.float32)
         out[rows, cols] = albedo
         return out
+
+    def _footprint_cov(self, x: np.ndarray, y: np.ndarray, front: np.ndarray) -> np.ndarray:
+        """Covariance (mm²) of the texture prefilter: a Gaussian of TEXTURE_PREFILTER pixels
+        carried onto the target through the image-to-plane Jacobian where its centre is seen."""
+        frontal = (TEXTURE_PREFILTER * self.footprint_mm) ** 2 * np.eye(2)
+        if x.shape[0] < 3 or x.shape[1] < 3:
+            return frontal
+        d2 = np.where(front, x * x + y * y, np.inf)
+        r, c = np.unravel_index(int(np.argmin(d2)), d2.shape)
+        r, c = min(max(r, 1), x.shape[0] - 2), min(max(c, 1), x.shape[1] - 2)
+        if not front[r - 1:r + 2, c - 1:c + 2].all():
+            return frontal
+        jac = np.array([[x[r, c + 1] - x[r, c - 1], x[r + 1, c] - x[r - 1, c]],
+                        [y[r, c + 1] - y[r, c - 1], y[r + 1, c] - y[r - 1, c]]], float) / 2
+        return TEXTURE_PREFILTER ** 2 * (jac @ jac.T)
+
+    def _prefiltered(self, target: Target, cov: np.ndarray) -> Target:
+        key = (target.name, *np.round(cov.ravel() / max(float(np.trace(cov)), 1e-12), 3), round(float(np.log(np.trace(cov) + 1e-12)), 2))
+        if key not in self._filtered:
+            if len(self._filtered) > 16:
+                self._filtered.clear()
+            self._filtered[key] = target.prefiltered_cov(cov)
+        return self._filtered[key]
 
     def _footprint_window(self, scene: _Scene) -> tuple[slice, slice]:
         """Rows and columns of the image the target can cover (its outline projected, +3 px)."""

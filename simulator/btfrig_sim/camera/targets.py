@@ -89,6 +89,30 @@ class Target:
         return Target(self.name, blurred, self.size_mm)
 
 
+    def prefiltered_cov(self, cov_mm: np.ndarray) -> "Target":
+        """The target seen through a Gaussian footprint of covariance `cov_mm` (2 × 2, mm², x right, y up).
+
+        A pixel's footprint on a tilted target is an ellipse, long across the view: an
+        isotropic prefilter the size of the frontal footprint leaves oblique views
+        point-sampled across the view, and an edge along the pixel rows then lands on the
+        nearest pixel centre.
+        """
+        tx, ty = self.texel_mm
+        c = np.asarray(cov_mm, float)
+        # Texture columns follow +x, rows follow −y.
+        cov = np.array([[c[0, 0] / tx**2, -c[0, 1] / (tx * ty)], [-c[0, 1] / (tx * ty), c[1, 1] / ty**2]])
+        if min(self.albedo.shape[:2]) < 4 or np.max(np.linalg.eigvalsh(cov)) < 1e-4:
+            return self
+        sd = np.sqrt(np.diag(cov))
+        rx, ry = (int(np.ceil(3.5 * v)) for v in sd)
+        xx, yy = np.meshgrid(np.arange(-rx, rx + 1), np.arange(-ry, ry + 1))
+        inv = np.linalg.inv(cov)
+        k = np.exp(-0.5 * (inv[0, 0] * xx * xx + 2 * inv[0, 1] * xx * yy + inv[1, 1] * yy * yy))
+        k = (k / k.sum()).astype(np.float32)
+        blurred = cv2.filter2D(self.albedo, -1, k, borderType=cv2.BORDER_REPLICATE)
+        return Target(self.name, blurred.reshape(self.albedo.shape), self.size_mm)
+
+
 def _gray(img_u8: np.ndarray, black: float, white: float) -> np.ndarray:
     a = black + (white - black) * (img_u8.astype(np.float32) / 255.0)
     return np.repeat(a[..., None], 3, axis=2)
