@@ -30,6 +30,9 @@ from tests.iqm_peers import (PEER_DISPLAY_BLACK, PEER_DISPLAY_PEAK, VdpAgreement
                              read_image, read_jsonl, vdp_summary)
 
 
+RELEASE_SENSITIVITY = 0.1
+
+
 def load_pairs():
     pairs = []
     for row in read_jsonl("hdrvdp3.jsonl"):
@@ -74,7 +77,8 @@ def main():
     args = parser.parse_args()
     names = args.fit.split(",")
     pairs = load_pairs()
-    start = hdrvdp.HdrVdpParameters()
+    # the fit starts from HDR-VDP-3.0's own values (base sensitivity correction 10^-1)
+    start = dataclasses.replace(hdrvdp.HdrVdpParameters(), sensitivity=RELEASE_SENSITIVITY)
     report = {"release": vdp_summary(evaluate(pairs, start))}
     fitted = fit(pairs, names, start)
     report["fitted"] = {n: getattr(fitted, n) for n in names}

@@ -60,7 +60,7 @@ class HdrVdpParameters:
     value is the sensitivity: the release's base correction is 10^-1; 0.0789 (-1.103 in
     log10, 2 dB less sensitive) brings our shares closest to HDR-VDP-3.0.7's on the 38
     reference pairs (scripts/fit_hdrvdp.py; fitted on either half of the pairs it is
-    0.0766 or 0.0818). It absorbs what differs in our implementation: a Fourier-domain
+    0.0770 or 0.0821). It absorbs what differs in our implementation: a Fourier-domain
     pyramid with ideal raised-cosine profiles instead of the release's 9- and 17-tap
     spatial filters, the joint rod-cone response instead of separate cone and rod
     responses, and borders mirrored once around a padded frame (at least one base-band
