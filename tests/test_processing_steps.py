@@ -152,12 +152,13 @@ def test_calibrate_dark_writes_the_part_and_its_figures(tmp_path, capsys):
     assert "dark" in (tmp_path / "cal" / "calibration.yaml").read_text()
 
 
-def test_process_and_export_refuse_a_folder_that_is_not_a_dataset(tmp_path):
+def test_process_and_export_refuse_a_folder_that_is_not_a_dataset(tmp_path, capsys):
     from btfrig.cli import main
     from btfrig.errors import BtfrigError
 
-    with pytest.raises(BtfrigError, match="never processed before; give --calibration"):
-        main(["process", str(tmp_path)])
+    # `btfrig process` says what is wrong in one line and exits 1 (no traceback).
+    assert main(["process", str(tmp_path)]) == 1
+    assert "never processed before; give --calibration" in capsys.readouterr().err
     with pytest.raises(BtfrigError, match="no textures.zarr; run `btfrig process"):
         main(["export", str(tmp_path), "--format", "npz", "-o", str(tmp_path / "x.npz"), "--quiet"])
 
