@@ -95,7 +95,8 @@ def process(dataset: Path, out: Path) -> dict:
     accuracy = json.loads(report.read_text())
     return {"calibration": str(calibration), "textures": str(dataset / "textures.zarr"), "ubo2003": str(ubo),
             "npz": str(npz), "accuracy": str(report), "captures_processed": accuracy["captures"],
-            "markers_rms_texels_max": accuracy["markers_rms_texels_max"], "delta_e2000_mean": accuracy["delta_e2000_mean"],
+            "rms_texels_max": accuracy["rms_texels_max"], "markers_rms_texels_max": accuracy["markers_rms_texels_max"],
+            "delta_e2000_mean": accuracy["delta_e2000_mean"],
             "by_theta_o": accuracy["by_theta_o"]}
 
 

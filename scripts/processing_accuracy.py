@@ -74,8 +74,10 @@ def evaluate(dataset: Path) -> dict:
             "psnr_db_mean": round(float(np.mean([r["psnr_db"] for r in v])), 2)}
         for k, v in sorted(by_view.items(), key=lambda kv: int(kv[0]))
     }
-    markers = [r["rms_texels"] for r in rows if r["registration"] == "markers"]
+    # Methods: markers | pose, refined by the holder fit as markers+fit | pose+fit.
+    markers = [r["rms_texels"] for r in rows if r["registration"].startswith("markers")]
     return {"captures": len(rows), "by_theta_o": summary,
+            "rms_texels_max": max((r["rms_texels"] for r in rows), default=None),
             "markers_rms_texels_max": max(markers) if markers else None,
             "delta_e2000_mean": round(float(np.mean(cal.colour.delta_e)), 3),
             "delta_e2000_max": round(float(np.max(cal.colour.delta_e)), 3), "per_capture": rows}
