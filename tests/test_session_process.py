@@ -85,6 +85,7 @@ def test_a_session_with_process_ends_with_every_capture_processed(rig_path: Path
     # while the runner is still capturing; here, on a loaded machine, the niced child
     # may start only after the few captures are over.)
     assert kinds.count("processing_started") == 1 and kinds.index("processing_done") < kinds.index("stop")
+    assert f"processing: {len(plan.captures)} captures processed, 0 already done, 0 failed" in done.stderr
 
 
 def test_a_killed_session_with_process_resumes_without_losing_or_repeating_a_texture(
@@ -151,4 +152,5 @@ def test_a_processing_failure_is_recorded_and_the_capture_goes_on(rig_path: Path
     failed = [r for r in read_journal(dataset / "journal.jsonl").records if r["type"] == "processing_failed"]
     assert len(failed) == 1 and "geometry.json: missing" in failed[0]["message"], failed
     assert manifest["processing"]["status"] == "failed" and manifest["calibration"] is None
+    assert "processing stopped (the capture goes on" in done.stderr
     assert not (dataset / "textures.zarr").exists()

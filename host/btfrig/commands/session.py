@@ -269,6 +269,12 @@ class _Progress:
                       + (f" ETA {eta:.0f} s" if eta is not None else ""), file=sys.stderr, flush=True)
         elif kind in ("fault", "frame_missing", "frame_corrupt", "invalidated"):
             self.say(f"{kind}: {ev.get('message') or ev.get('shot') or ev.get('shots')}")
+        elif kind == "processing_failed":
+            self.say(f"processing stopped (the capture goes on; run `btfrig process` later): {ev.get('message')}")
+        elif kind == "processing_done":
+            failed = ev.get("failed") or {}
+            self.say(f"processing: {ev.get('processed')} captures processed, {ev.get('already_done')} already done, "
+                     f"{len(failed)} failed" + (f" ({', '.join(sorted(failed)[:5])})" if failed else ""))
 
 
 def run_status(args: argparse.Namespace) -> int:
