@@ -10,7 +10,7 @@ import tty
 
 import pytest
 
-from btfrig.link.line_protocol import FirmwareError, LinkError, LinkTimeout, numbered, parse_counts
+from btfrig.link.line_protocol import FirmwareError, LinkError, LinkTimeout, joint_counts, numbered, parse_counts
 from btfrig.link.riglink import RigLink
 from btfrig_sim.ptywatch import OpenWatcher
 from btfrig_sim.simavr import SimavrRig
@@ -162,6 +162,14 @@ def test_dropped_bytes_are_recovered_over_a_pty() -> None:
 def test_parse_counts_rejects_a_line_without_counts() -> None:
     with pytest.raises(LinkError, match="no Count part"):
         parse_counts("X:0 Y:0")
+
+
+def test_joint_counts_names_the_axis_a_count_line_lacks() -> None:
+    letters = {"S1": "X", "S2": "Y", "S3": "Z", "S4": "A"}
+    whole = "X:0.00 Y:0.00 Z:0.00 E:0.00 Count X:10 Y:-3 Z:7 A:0"
+    assert joint_counts(whole, letters) == {"S1": 10, "S2": -3, "S3": 7, "S4": 0}
+    with pytest.raises(LinkError, match=r"lacks the count of Z \(S3\)"):
+        joint_counts("X:0.00 Count X:10 Y:-3 A:0", letters)
 
 
 def test_a_port_that_goes_away_mid_command_is_a_clear_error() -> None:

@@ -137,6 +137,16 @@ def parse_counts(m114_line: str) -> dict[str, int]:
     return out
 
 
+def joint_counts(m114_line: str, letters: dict[str, str]) -> dict[str, int]:
+    """The step counts of `letters` (joint id -> G-code letter) from an M114 reply;
+    a LinkError names the axis a damaged or foreign line lacks."""
+    by_letter = parse_counts(m114_line)
+    missing = [f"{letter} ({jid})" for jid, letter in letters.items() if letter not in by_letter]
+    if missing:
+        raise LinkError(f"M114 reply lacks the count of {', '.join(missing)}: {m114_line!r}")
+    return {jid: by_letter[letter] for jid, letter in letters.items()}
+
+
 Listener = Callable[[str, str], None]  # (kind, line): "busy", "endstop", "reset", "unprompted"
 
 

@@ -906,14 +906,22 @@ class RunEngine:
         return found or reply
 
     def _counts(self) -> dict[str, int]:
-        reply = self._send("M114", allow_stopped=True)
-        for ln in reply.lines:
-            if "Count" in ln:
-                from btfrig.link.line_protocol import parse_counts
+        # A Count line that does not parse or lacks a joint's axis (a reply the line
+        # before's, or one the host misread) is asked for again, never taken half.
+        from btfrig.link.line_protocol import joint_counts
 
-                by_letter = parse_counts(ln)
-                return {jid: by_letter[letter] for jid, letter in self._letters.items()}
-        raise SessionFault("firmware_error", f"M114 gave no Count line: {reply.lines}")
+        problem = ""
+        for _ in range(3):
+            reply = self._send("M114", allow_stopped=True)
+            lines = [ln for ln in reply.lines if "Count" in ln]
+            if not lines:
+                problem = f"M114 gave no Count line: {reply.lines}"
+                continue
+            try:
+                return joint_counts(lines[0], self._letters)
+            except LinkError as exc:
+                problem = str(exc)
+        raise SessionFault("firmware_error", f"{problem} (asked 3 times)")
 
     def _close_link(self) -> None:
         if self._link is not None:
