@@ -72,7 +72,9 @@ def wait_state(server: OctoPrint, want: tuple[str, ...], timeout_s: float = 120.
 
 
 JOB = "\n".join(["G28 X", "G1 X5 A20", "M400", "M240 P20", "G1 X-5 Y3", "M400", "M240 P20", "G1 X0 Y0 A30", "M400"])
-LONG_JOB = "\n".join(f"G1 X{i % 7} Y{-(i % 5)}\nG4 P50" for i in range(400))
+# Long enough that it is still printing when the cancel comes: the twin runs a dwell in
+# simulated time, so on a quiet machine 400 of these lines were done within a second.
+LONG_JOB = "\n".join(f"G1 X{i % 7} Y{-(i % 5)}\nG4 P50" for i in range(5000))
 
 
 def drive(server: OctoPrint, port: str, shutters) -> None:
@@ -92,7 +94,8 @@ def drive(server: OctoPrint, port: str, shutters) -> None:
         # A long one is cancelled while it prints.
         assert server.upload("long.gcode", LONG_JOB, print_it=True) == 201
         wait_state(server, ("Printing",), 30)
-        time.sleep(1.0)
+        time.sleep(0.5)
+        assert server.state() == "Printing", "the long job ended before it could be cancelled"
         assert server.post("/api/job", {"command": "cancel"}) == 204
         wait_state(server, ("Operational",))
         completion = server.get("/api/job")["progress"]["completion"]
