@@ -12,6 +12,7 @@ Run: `make bench` or `.venv/bin/python -m pytest -q tests/bench/bench_simavr.py 
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -171,7 +172,8 @@ def test_bench_simavr(firmware_elf: Path, rig_path: Path, tmp_path: Path) -> Non
         f"(planning it took {plan_s:.1f} s more): {twin.time / twin_wall:.0f} times faster than the rig would, "
         f"and {simavr_wall / twin_small_wall:.0f} times faster than simavr on the same 121-capture job. "
         f"The plan's own motion estimate for `full` is {full.motion_time_s:.0f} s (the twin's clock, with "
-        f"homing, settle and IR frames: {twin.time:.0f} s). The machine was shared with other jobs, so "
-        "simavr's ratio varies from run to run.",
+        f"homing, settle, the exposure holds and IR frames: {twin.time:.0f} s). simavr runs as fast as the "
+        f"host lets it, so its ratio follows the machine's load: {os.getloadavg()[0]:.1f} (1 min) at the end "
+        "of this run, on 2 cores.",
     ]
     write_section("simavr", "\n".join(sections))
