@@ -60,7 +60,7 @@ def padded_shape(height: int, width: int, levels: int) -> tuple[int, int]:
     )
 
 
-def _crop_indices(full: int, kept: int) -> np.ndarray:
+def crop_indices(full: int, kept: int) -> np.ndarray:
     """Unshifted-spectrum indices of the `kept` lowest frequencies of a `full`-point DFT."""
     positive = (kept + 1) // 2  # DC and the positive frequencies (and Nyquist when even)
     return np.r_[0:positive, full - (kept - positive):full].astype(np.intp)
@@ -94,8 +94,8 @@ def filter_bank(height: int, width: int, levels: int, orientations: int) -> tupl
     bands = []
     for scale in range(levels + 1):
         step = band_step(scale)
-        rows = _crop_indices(height, height // step) if step > 1 else np.arange(height)
-        cols = _crop_indices(width, width // step) if step > 1 else np.arange(width)
+        rows = crop_indices(height, height // step) if step > 1 else np.arange(height)
+        cols = crop_indices(width, width // step) if step > 1 else np.arange(width)
         fy = np.fft.fftfreq(height)[rows][:, None]
         fx = np.fft.fftfreq(width)[cols][None, :]
         freq = np.hypot(fy, fx)

@@ -31,6 +31,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+# The spectrum plumbing is the one the Daly model's bank uses.
+from .bands import crop_indices, crop_spectrum, forward_pair, multiply_real
+
 ORIENTATIONS = 4
 HIGH_GAIN, BAND_GAIN = 1.0, 0.5  # band amplitude / the image band's amplitude
 
@@ -74,22 +77,6 @@ def _lo(x):
     return np.abs(np.sin(0.5 * np.pi * np.clip(x, -1.0, 0.0)))
 
 
-def crop_indices(full: int, kept: int) -> np.ndarray:
-    """Unshifted-spectrum indices of the `kept` lowest frequencies of a `full`-point DFT."""
-    positive = (kept + 1) // 2
-    return np.r_[0:positive, full - (kept - positive):full].astype(np.intp)
-
-
-def crop_spectrum(spectrum: np.ndarray, step: int) -> np.ndarray:
-    """The lowest 1/step of the frequencies on each axis of an unshifted spectrum."""
-    if step == 1:
-        return spectrum
-    height, width = spectrum.shape[:2]
-    rows = crop_indices(height, height // step)
-    cols = crop_indices(width, width // step)
-    return spectrum[rows][:, cols]
-
-
 @functools.lru_cache(maxsize=8)
 def filter_bank(height: int, width: int, levels: int) -> tuple[PyramidBand, ...]:
     """The pyramid's bands for a padded image of `height` x `width` (cached per shape)."""
@@ -126,18 +113,6 @@ def filter_bank(height: int, width: int, levels: int) -> tuple[PyramidBand, ...]
     return tuple(bands)
 
 
-def forward_pair(reference: np.ndarray, test: np.ndarray) -> np.ndarray:
-    """Spectrum of reference + i * test, (H, W, 2) float32 as cv2.dft lays it out."""
-    packed = cv2.merge([reference.astype(np.float32, copy=False), test.astype(np.float32, copy=False)])
-    return cv2.dft(packed, flags=cv2.DFT_COMPLEX_OUTPUT)
-
-
-def _times(spectrum: np.ndarray, gain: np.ndarray) -> np.ndarray:
-    """(h, w, 2) spectrum times a real (h, w) gain."""
-    product = spectrum.view(np.complex64)[:, :, 0] * gain
-    return product.view(np.float32).reshape(spectrum.shape)
-
-
 def analyse_pair(spectrum: np.ndarray, bank: tuple[PyramidBand, ...]) -> list[tuple[np.ndarray, np.ndarray]]:
     """Both packed images' band signals (reference, test) for each band of `bank`."""
     height, width = spectrum.shape[:2]
@@ -147,7 +122,7 @@ def analyse_pair(spectrum: np.ndarray, bank: tuple[PyramidBand, ...]) -> list[tu
         if band.step not in crops:
             crops[band.step] = crop_spectrum(spectrum, band.step)
         crop = crops[band.step]
-        signal = cv2.dft(_times(crop, band.gain), flags=cv2.DFT_INVERSE | cv2.DFT_SCALE)
+        signal = cv2.dft(multiply_real(crop, band.gain), flags=cv2.DFT_INVERSE | cv2.DFT_SCALE)
         # DFT_SCALE divided by the crop's size; amplitudes are those of the full image
         factor = band.amplitude * crop.shape[0] * crop.shape[1] / (height * width)
         real, imag = cv2.split(signal)  # contiguous: every later step reads them
