@@ -41,7 +41,7 @@ from typing import Callable
 import btfrig
 from btfrig.errors import BtfrigError
 from btfrig.link.plan_gcode import approach_moves, degrees_for_steps, rig_setup_gcode, shutter_lines, check_rig_settings
-from btfrig.link.line_protocol import BoardReset, LinkError, Reply, unknown_command
+from btfrig.link.line_protocol import BoardReset, LinkError, Reply, joint_counts, unknown_command
 from btfrig.link.riglink import RigLink
 from btfrig.planning import joint_steps
 from btfrig.planning.capture_time import ShutterTiming
@@ -908,8 +908,6 @@ class RunEngine:
     def _counts(self) -> dict[str, int]:
         # A Count line that does not parse or lacks a joint's axis (a reply the line
         # before's, or one the host misread) is asked for again, never taken half.
-        from btfrig.link.line_protocol import joint_counts
-
         problem = ""
         for _ in range(3):
             reply = self._send("M114", allow_stopped=True)
@@ -948,10 +946,11 @@ class RunEngine:
 
     def _write_manifest(self, *, force: bool) -> None:
         # The manifest is derived from the whole journal, so each rewrite costs in
-        # proportion to the session (0.15 s at 121 captures, 0.6 s at 484). While
+        # proportion to the session (about 15 ms of CPU and 40 ms of wall at 121
+        # captures, measured 2026-12-20; four times that at 484). While
         # running, rewrites are spaced to at least MANIFEST_COST_SHARE⁻¹ times the
         # last one's cost as well as manifest_every_s: at a fixed 2 s interval the
-        # rewrites were most of the runner's CPU on a long session.
+        # rewrites took a large share of the runner's CPU on a long session (estimated).
         now = time.monotonic()
         if not force and now < self._manifest_at:
             return
