@@ -131,8 +131,7 @@ class CalibrationRunner:
             raise CalibrationError(f"{source}: the {role} frame {index} is not a RAW the host can read: {check.error}")
         dest = folder / f"{role}-{index:02d}{source.suffix.lower()}"
         shutil.move(str(source), dest)
-        if hasattr(self.frames, "forget"):
-            self.frames.forget(source)
+        self.frames.forget(source)
         self._emit("calibration_frame", role=role, index=index, file=str(dest), sha256=check.sha256)
         self.prompter.say(f"  {role} {index + 1}: {dest.name}")
         return dest

@@ -42,6 +42,9 @@ class FrameSource(Protocol):
     def poll(self) -> list[Path]:
         """Files completed since the last poll, oldest first. Never blocks for long."""
 
+    def forget(self, path: Path) -> None:
+        """The file left the folder (moved into the dataset): its name may come again."""
+
     def close(self) -> None:
         """Stop watching (idempotent)."""
 
