@@ -47,6 +47,16 @@ from btfrig.link.line_protocol import (BAUD, JOINT_OF_AXIS, BoardReset, Firmware
                                        unknown_command)
 
 
+GARBLED_SENDS = 4  # sends of a line the wire keeps garbling into an unknown command
+
+
+def garbled_into_unknown(reply: Reply) -> bool:
+    """Every error of `reply` is an unknown command other than the one sent: the line
+    arrived as other text (checksum intact) and nothing ran."""
+    texts = [unknown_command(e) for e in reply.errors]
+    return bool(texts) and all(t is not None and t != reply.command for t in texts)
+
+
 class SerialLike(Protocol):
     timeout: float | None
 
@@ -100,7 +110,7 @@ class RigLink:
         self.unsolicited: list[str] = []
         self.resets = 0
         self._connected_once = False
-        self.stats = {"sent": 0, "resends": 0, "silence_resends": 0, "duplicates": 0, "stale": 0}
+        self.stats = {"sent": 0, "resends": 0, "silence_resends": 0, "duplicates": 0, "stale": 0, "garbled": 0}
 
     # ------------------------------------------------------------------ connecting
     @property
@@ -301,6 +311,19 @@ class RigLink:
             if not self._connected_once or self._path is None:
                 raise LinkError(f"serial link {self.port_name} is not connected (call connect() first)")
             self.reconnect()  # the port was lost on an earlier command: open it again
+        for _ in range(GARBLED_SENDS):
+            reply = self._send_line(command, number, timeout_s)
+            if number is not None or not garbled_into_unknown(reply):
+                break
+            # The line was damaged on the wire into text the firmware does not know, in a
+            # way its 8-bit checksum cannot see (two flips of one bit): nothing ran, so
+            # it goes again as a new line.
+            self.stats["garbled"] += 1
+        if check and reply.refusals:
+            raise FirmwareError(f"firmware refused line {reply.line_number} ({command!r}): {reply.refusals[0]}", reply)
+        return reply
+
+    def _send_line(self, command: str, number: int | None, timeout_s: float | None) -> Reply:
         stale = self.poll()  # answers to older copies, and unprompted lines
         if any(line.startswith("start") for line in stale):
             self._resync_after_reset(stale)
@@ -316,8 +339,6 @@ class RigLink:
             self._collect(reply, n, self.timeout_s if timeout_s is None else timeout_s)
         finally:
             self._in_flight = False
-        if check and reply.refusals:
-            raise FirmwareError(f"firmware refused line {n} ({command!r}): {reply.refusals[0]}", reply)
         return reply
 
     def _resync_after_reset(self, lines: list[str]) -> None:

@@ -41,7 +41,7 @@ from typing import Callable
 import btfrig
 from btfrig.errors import BtfrigError
 from btfrig.link.plan_gcode import approach_moves, degrees_for_steps, rig_setup_gcode, shutter_lines, check_rig_settings
-from btfrig.link.line_protocol import BoardReset, LinkError, Reply, joint_counts, unknown_command
+from btfrig.link.line_protocol import BoardReset, LinkError, Reply, joint_counts
 from btfrig.link.riglink import RigLink
 from btfrig.planning import joint_steps
 from btfrig.planning.capture_time import ShutterTiming
@@ -54,9 +54,6 @@ from .manifest import write_manifest
 from .processing_hook import ProcessingHook
 
 STATES = ("ready", "running", "pausing", "paused", "complete", "suspended", "aborted", "failed")
-
-
-GARBLED_RETRIES = 4  # sends of a line the wire garbled into an unknown command (see _send)
 
 # The dwell the runner sends while it waits long for the camera (see _ping_while_waiting).
 WAIT_DWELL_MS = 250
@@ -836,15 +833,8 @@ class RunEngine:
 
     # ------------------------------------------------------------------ the link
     def _send(self, line: str, *, homing: bool = False, allow_stopped: bool = False) -> Reply:
-        for _ in range(GARBLED_RETRIES):
-            reply = self._send_once(line, homing=homing, allow_stopped=allow_stopped)
-            garbled = [e for e in reply.errors if (text := unknown_command(e)) is not None and text != line]
-            if not garbled or len(garbled) != len(reply.errors):
-                break
-            # The line was damaged on the wire into text the firmware does not know, in a
-            # way its 8-bit checksum cannot see (two flips of one bit): nothing ran, so
-            # it is sent again as a new line.
-            self.timing["garbled"] = self.timing.get("garbled", 0) + 1
+        # (A line the wire garbled into an unknown command is sent again by the link.)
+        reply = self._send_once(line, homing=homing, allow_stopped=allow_stopped)
         return self._check_reply(line, reply, allow_stopped=allow_stopped)
 
     def _send_once(self, line: str, *, homing: bool = False, allow_stopped: bool = False) -> Reply:
