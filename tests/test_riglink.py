@@ -139,6 +139,29 @@ def test_check_raises_firmware_errors_with_the_line() -> None:
         link.send("G1 X500", check=True)
 
 
+class GarblesFirstShutter(TwinPort):
+    """Flips bit 1 of two bytes of the first M240 line: `M240 P0` arrives as `M260 P2`,
+    with its XOR checksum intact."""
+
+    garbled = False
+
+    def write(self, data: bytes) -> int:
+        if not self.garbled and b"M240 P0" in data:
+            self.garbled = True
+            data = data.replace(b"M240 P0", b"M260 P2")
+        return super().write(data)
+
+
+def test_a_line_garbled_into_an_unknown_command_is_sent_again_and_runs_once() -> None:
+    port = GarblesFirstShutter(FirmwareTwin())
+    link = RigLink(port).connect()
+    before = int(link.send("M241", check=True).value("echo:Shutter:").split()[0])
+    reply = link.send("M240 P0", check=True)  # no FirmwareError: the copy sent again ran
+    assert port.garbled and link.stats["garbled"] == 1 and not reply.errors
+    after = int(link.send("M241", check=True).value("echo:Shutter:").split()[0])
+    assert after == before + 1  # one shot, not none and not two
+
+
 def test_a_move_that_dies_on_an_end_stop_raises_on_the_wait() -> None:
     link = RigLink(TwinPort(FirmwareTwin())).connect()
     link.send("M211 S0")

@@ -433,6 +433,10 @@ class RigLink:
                 if dup == n:
                     # A copy of line n, which ran before: its own reply went before
                     # this (the firmware answers in order) or was lost on the way back.
+                    # After a probe, what ran as line n was the garbled text: the
+                    # unknown command is its reply.
+                    if probing and foreign is not None:
+                        reply.lines += foreign
                     reply.duplicate = True
                     self.stats["duplicates"] += 1
                     return
