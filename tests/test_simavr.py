@@ -118,9 +118,16 @@ def test_a_board_reset_is_seen_by_the_host(sim) -> None:
     with RigLink(sim.path) as link:
         link.send("G1 X10")
         link.send("M400")
+        resets = link.resets
         sim.reset()
-        with pytest.raises(LinkError, match="reset while running"):
+        # Seen either way: the boot banner during the next line (an error), or, when it
+        # comes before that line is sent, at the send itself (the link counts a reset).
+        try:
             link.send("G4 P10")
+        except LinkError as exc:
+            assert "reset while running" in str(exc)
+        else:
+            assert link.resets == resets + 1
     with RigLink(sim.path) as link:  # the counts start over, the motor stayed where it was
         assert link.counts()["S1"] == 0
     assert sim.motor_steps()["X"] == 89
