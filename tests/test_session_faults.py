@@ -34,12 +34,14 @@ class TetheredTwin:
         self._skip_next = False
         self._skip_frame = None
         self.camera_events: list[dict] = []
+        self.twin_events: list[dict] = []  # the rig's own events (camera body included)
         model = rig_model(rig_file)
         self.camera = CameraWorker(model.rig, model, folder, self.camera_events.append, downscale=8)
         self.twin = TwinRig(model, speed=50, start_steps=start_steps, on_event=self._on_event)
 
     def _on_event(self, ev: dict) -> None:
         kind = ev["ev"]
+        self.twin_events.append(ev)
         if kind == "shutter" and self.drop(ev):
             self._skip_next = True  # the exposure this shutter opens never becomes a frame
         if kind == "exposure" and ev.get("k") == 0 and self._skip_next:
@@ -96,6 +98,9 @@ class Session:
     def wait_state(self, *states: str, timeout_s: float = 240) -> str:
         wait_until(lambda: self.engine.state in states, timeout_s, f"state {states}", poll_s=0.05)
         return self.engine.state
+
+    def camera_errors(self) -> list[dict]:
+        return [e for e in self.rig.camera_events if e["ev"] == "camera_error"]
 
     def faults(self) -> list[str]:
         return [e["code"] for e in self.events if e["type"] == "fault"]
@@ -308,3 +313,45 @@ def test_one_percent_of_the_hosts_bytes_corrupted_loses_or_repeats_no_move(sessi
     assert len(shutters) == len(small_plan[1].captures) + 2
     assert s.rig.twin.shutters() == len(shutters)
     check_complete_dataset(s.root, small_plan[1], darks=1)
+
+
+def _stored_frames_show_their_own_shots(s: Session, plan) -> int:
+    """Every frame the journal says is stored shows its shot: the capture's pose lit, a dark unlit."""
+    from btfrig_sim.camera.dng import read_capture_info
+
+    by_index = {c.index: c for c in plan.captures}
+    stored = s.dataset.state().stored
+    for key, rec in stored.items():
+        info = read_capture_info(s.root / rec["file"])["simulation"]
+        if key.startswith("dark:"):
+            assert info["light_on"] is False, (key, rec["file"])
+            continue
+        cap = by_index[int(key.split(":")[1])]
+        assert info["light_on"] is True, key
+        for joint, deg in cap.joint_deg.items():
+            assert abs(info["joint_deg"][joint] - deg) < 1e-6, (key, joint, info["joint_deg"], cap.joint_deg)
+    return len(stored)
+
+
+def test_a_camera_whose_buffer_is_smaller_than_the_rig_file_says_pauses_with_the_cause(session, small_plan,
+                                                                                       tmp_path: Path) -> None:
+    from tests.sessionrun import rig_variant
+
+    s = session(frame_timeout_s=8)
+    # The rig file says 15 frames; this camera holds one, and its card is slow, so the
+    # runner's next shots come while the buffer is full and the camera ignores them.
+    small = rig_variant(s.rig_path, tmp_path, "one-frame-buffer", buffer_frames=1, write_s=6.0)
+    s.rig.stop()
+    s.rig = TetheredTwin(small, s.rig.folder)
+    s.engine.start()
+    assert s.wait_state("paused") == "paused"
+    fault = s.engine.status()["fault"]
+    assert fault["code"] == "camera_skipped", fault
+    assert "ignored a trigger" in fault["message"] and "camera.buffer_frames is 15" in fault["message"]
+    assert "buffer_frames" in fault["todo"]
+    ignored = [e for e in s.rig.twin_events if e.get("ev") == "camera_buffer_full"]
+    assert ignored, "the camera ignored no trigger: the test did not test"
+    # Nothing stored is another shot's frame: the doubtful ones were set aside.
+    _stored_frames_show_their_own_shots(s, small_plan[1])
+    assert any(e["type"] == "invalidated" and e["reason"] == "camera_skipped" for e in s.events)
+    finish(s, small_plan[1], buffer_frames=1)

@@ -41,6 +41,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         s.add_argument("--frame-retries", type=int, metavar="N", help="retakes for a missing or corrupt frame before pausing (default 2)")
         s.add_argument("--step-check-every", type=int, metavar="N",
                        help="check for lost steps at the home switches every N captures (default: at the end only)")
+        s.add_argument("--buffer-frames", type=int, metavar="N",
+                       help="shots that may wait for their frames at once (default: the rig file's camera.buffer_frames)")
         s.add_argument("--min-free-mb", type=float, metavar="MB", help="pause when the dataset's disk has less free space")
         s.add_argument("--no-progress", action="store_true", help="one line per frame instead of a progress bar")
         s.add_argument("--process", action="store_true",
@@ -91,6 +93,10 @@ def _options(args: argparse.Namespace, base: dict | None = None):
         opts.frame_retries = args.frame_retries
     if args.step_check_every is not None:
         opts.step_check_every = args.step_check_every
+    if args.buffer_frames is not None:
+        if args.buffer_frames < 1:
+            raise BtfrigError(f"--buffer-frames must be at least 1, got {args.buffer_frames}")
+        opts.buffer_frames = args.buffer_frames
     if args.min_free_mb is not None:
         opts.min_free_bytes = int(args.min_free_mb * 2**20)
     if getattr(args, "darks", None) is not None:
@@ -211,6 +217,8 @@ def _supervise(engine, *, no_progress: bool) -> int:
     if status["state"] == "aborted":
         print(f"  the dataset is kept; `btfrig session resume {engine.dataset.root}` continues it")
         return EXIT_ABORTED
+    if status.get("reason"):
+        print(f"btfrig session: error: {' '.join(str(status['reason']).split())}", file=sys.stderr)
     return 1
 
 
@@ -220,7 +228,10 @@ def _resume_on_enter(engine) -> None:
     except (OSError, ValueError):
         return
     if engine.state == "paused":
-        engine.resume()
+        try:
+            engine.resume()
+        except BtfrigError as exc:  # e.g. the disk is still full: say so, stay paused
+            print(f"btfrig session: {' '.join(str(exc).split())}", file=sys.stderr)
 
 
 class _Progress:

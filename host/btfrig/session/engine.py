@@ -47,9 +47,11 @@ from btfrig.planning import joint_steps
 from btfrig.planning.capture_time import ShutterTiming
 
 from .dataset import Dataset, SessionState, Shot, plan_shots
+from .disk_reserve import DiskReserve, is_disk_full
 from .events import EventBus, Subscriber, make_event
-from .faults import Fault, SessionAborted, SessionFault
+from .faults import CommandRefused, Fault, SessionAborted, SessionFault
 from .frames import FrameCheck, FrameSource, check_frame
+from .journal import JournalError, JournalFull
 from .manifest import write_manifest
 from .processing_hook import ProcessingHook
 
@@ -135,6 +137,10 @@ class RunEngine:
         self._link: RigLink | None = None
         self._needs_homing = True
         self._outstanding: collections.deque[_Pending] = collections.deque()
+        # The shots fired since the last moment no frame was owed, with how many were in
+        # flight as each fired: frames are matched by order, so if the camera ignored one
+        # of these triggers, every frame stored for them may be the next shot's.
+        self._chain: list[tuple[str, int]] = []
         self._arrivals: "queue.Queue[FrameCheck | BaseException]" = queue.Queue()
         self._ingest_stop = threading.Event()
         self._ingest: threading.Thread | None = None
@@ -150,6 +156,9 @@ class RunEngine:
         self._manifest_at = 0.0
         self._thread: threading.Thread | None = None
         self._journal = None
+        self._reserve = DiskReserve(dataset.root)  # room for the records that say the disk is full
+        self._disk_full: str | None = None  # the first write that found no room, until it pauses the run
+        self._end_reason: str | None = None
         self._processing: ProcessingHook | None = None
         self._fw_shutters: int | None = None  # the firmware's shutter count as last heard (None: unknown)
         self.timing = {"link_s": 0.0, "frame_wait_s": 0.0, "run_s": 0.0}
@@ -194,6 +203,12 @@ class RunEngine:
         """Continues a paused engine. Overrides: turntable_deg (where the operator set the
         turntable), or any SessionOptions field."""
         with self._lock:
+            if self._run_state == "paused" and self._fault is not None and self._fault.code == "disk_full" \
+                    and not self._reserve.ensure():
+                # Nothing could be journalled: refuse here, and the run stays paused as it was.
+                free = shutil.disk_usage(self.dataset.root).free
+                raise CommandRefused(f"resume refused: {self.dataset.root} still has no room "
+                                     f"({free / 2**20:.1f} MiB free); free space first")
             self._resume_overrides = dict(overrides)
             self._pause_reason = None
             if self._run_state in ("paused", "pausing"):
@@ -236,6 +251,7 @@ class RunEngine:
                 "elapsed_s": round(elapsed, 3),
                 "eta_s": None if eta is None else round(eta, 1),
                 "next_seq": self._state.next_seq,
+                "reason": self._end_reason,
             }
 
     # ================================================================== the run
@@ -244,7 +260,14 @@ class RunEngine:
         self._started_at = time.monotonic()
         t0, cpu0 = time.perf_counter(), time.process_time()
         exit_status, reason = "failed", None
-        self._journal = self.dataset.open_journal()
+        try:
+            self._journal = self.dataset.open_journal()
+        except JournalError as exc:
+            self._end_reason, self._run_state = str(exc), "failed"
+            self.frames.close()
+            return self._run_state
+        if not self._reserve.ensure():
+            self._disk_full = f"{self.dataset.root}: no room on the disk for the journal's reserve"
         try:
             self._emit("start", dataset_id=self._dataset_id(), software=btfrig.__version__,
                        plan_sha256=self.dataset.file_sha256("plan.yaml"), rig_sha256=self.rig.sha256,
@@ -271,6 +294,8 @@ class RunEngine:
                     self._wait_resume()
         except SessionAborted as exc:
             exit_status, reason = self._abort_status, str(exc)
+        except JournalError as exc:  # the journal cannot be written, even in the reserve's room: stop here
+            exit_status, reason = "failed", str(exc)
         except Exception as exc:  # anything unforeseen: say what, keep the dataset
             exit_status, reason = "failed", f"{type(exc).__name__}: {exc}"
             raise
@@ -305,11 +330,15 @@ class RunEngine:
             if self._abort:
                 raise SessionAborted(f"{self._abort_status} by the operator while paused")
             overrides, self._resume_overrides = self._resume_overrides, {}
+            if self._fault is not None and self._fault.code == "disk_full":
+                self._disk_full = None  # this pause was for it; a disk still full is found again
             self._fault = None
         for key, value in overrides.items():
             if not hasattr(self.options, key):
                 raise ValueError(f"resume: unknown option {key!r}")
             setattr(self.options, key, value)
+        if overrides.get("buffer_frames"):
+            self.buffer_frames = int(overrides["buffer_frames"])
         self._emit("resumed", overrides=overrides)
 
     def _on_fault(self, fault: Fault) -> None:
@@ -346,6 +375,7 @@ class RunEngine:
                 self._link.add_listener(self._on_link_line)
             self._emit("connected", port=self._link.port_name, boot=self._link.boot_lines[:3])
             self._fw_shutters = None
+            live = self._counts_kept_through_the_connect()
         for line in rig_setup_gcode(self.rig):
             self._send(line)
         try:
@@ -360,6 +390,25 @@ class RunEngine:
         self._home(live)
         self._needs_homing = False
 
+    def _counts_kept_through_the_connect(self) -> dict[str, int] | None:
+        """The board's counts, if it provably did not restart since the journal's last
+        shutter: no boot banner when the port opened (a board whose auto-reset is off, a
+        simulator told so) and its shutter count since boot equal to the journal's. Then
+        its count of the switchless turntable is where the turntable stands, even after
+        a runner killed in the middle of a move (the board finished the lines it had)."""
+        if any(line.startswith("start") for line in self._link.boot_lines):
+            return None
+        last = next((r.get("shutter_count") for r in reversed(self._records) if r.get("type") == "shutter"), None)
+        if not last:
+            return None  # no shutter yet: a count of 0 proves nothing
+        text = self._send("M241").value("echo:Shutter:")
+        count = text.split()[0] if text else ""
+        if not count.isdigit() or int(count) != int(last):
+            return None
+        counts = self._counts()
+        self._emit("board_kept_counts", counts=counts, shutter_count=int(count))
+        return counts
+
     def _home(self, live: dict[str, int] | None) -> None:
         s3 = self._turntable_joint()
         state = self._state
@@ -372,6 +421,10 @@ class RunEngine:
             z_steps = None
             if s3:
                 from_board = live.get(s3) if live and self.options.turntable_deg is None else None
+                if from_board is not None and not self._turntable_plausible(s3, from_board):
+                    raise SessionFault("turntable_unknown",
+                                       f"the board counts {s3} at {from_board} steps, which is not where the journal "
+                                       f"left it ({self._turntable_journal_range(s3)}); it has no home switch")
                 z_steps = from_board if from_board is not None else self._turntable_steps(s3)
             self._send("G28", homing=True)
             if s3:
@@ -379,6 +432,23 @@ class RunEngine:
                 self._send(f"G92 {self.rig.joints[s3].gcode_axis}{deg}")
             zeroed = True
         self._emit("homed", counts=self._counts(), turntable_zeroed=zeroed)
+
+    def _turntable_journal_range(self, jid: str) -> str:
+        st = self._state
+        if st.moving is not None:
+            values = sorted(v for v in ({t.get(jid) for t in st.moving.get("targets", [st.moving["to"]])}
+                                        | {(st.moving.get("from") or {}).get(jid)}) if v is not None)
+            return f"moving between {values[0]} and {values[-1]}" if values else "moving"
+        return f"at {st.pose.get(jid)}" if st.pose else "unknown"
+
+    def _turntable_plausible(self, jid: str, steps: int) -> bool:
+        """A board count the journal allows: within the move under way, or its last pose."""
+        st = self._state
+        if st.moving is not None:
+            values = [v for v in ({t.get(jid) for t in st.moving.get("targets", [st.moving["to"]])}
+                                  | {(st.moving.get("from") or {}).get(jid)}) if v is not None]
+            return bool(values) and min(values) <= steps <= max(values)
+        return st.pose is None or st.pose.get(jid) in (None, steps)
 
     def _turntable_joint(self) -> str | None:
         for jid, joint in self.rig.joints.items():
@@ -451,6 +521,7 @@ class RunEngine:
         self._step_check()
         while (shot := self._next_shot(include_end=True)) is not None:
             self._check_control()
+            self._check_disk()
             self._take(shot)
             self._drain_frames()
         self._light(False)
@@ -486,6 +557,10 @@ class RunEngine:
             raise SessionFault("firmware_error", f"{shot.key}: the firmware did not report a shutter for "
                                                  f"{self._shutter_lines!r} (lines: {reply.lines[-3:]})")
         count = int(count)
+        in_flight = len(self._outstanding)
+        if not in_flight:
+            self._chain = []
+        self._chain.append((shot.key, in_flight))
         # The firmware counts every IR frame it sends: more than one since the last count
         # means shutters this runner did not ask for, whose frames are in the queue too.
         fired = count - before if before is not None and count > before else 1
@@ -493,7 +568,7 @@ class RunEngine:
         now = time.time()
         self._outstanding.append(_Pending(shot, attempt, now))
         self._emit("shutter", capture=shot.capture, shot=shot.key, attempt=attempt, shutter_count=count,
-                   **({"fired": fired} if fired != 1 else {}))
+                   in_flight=in_flight, **({"fired": fired} if fired != 1 else {}))
         if fired != 1:
             # Which of the frames now coming is whose cannot be told: none is matched.
             self._retake_waiting()
@@ -538,13 +613,37 @@ class RunEngine:
         self._emit("light", on=on)
 
     def _check_disk(self) -> None:
+        """Before each shot: a write that found the disk full pauses the run here, and so
+        does too little room for the frames in flight and this shot's (whatever the
+        margin asked for: a frame that cannot be written is lost)."""
+        if self._disk_full is None and not self._reserve.ensure():
+            self._disk_full = f"{self.dataset.root}: no room on the disk for the journal's reserve"
+        if self._disk_full is not None:
+            message, self._disk_full = self._disk_full, None
+            raise SessionFault("disk_full", message)
+        frame = max(self._largest_frame, 1 << 20)
         need = self.options.min_free_bytes
         if need is None:
-            need = self.buffer_frames * max(self._largest_frame, 1 << 20) * 2 + (256 << 20)
-        free = shutil.disk_usage(self.dataset.root).free
-        if free < need:
-            raise SessionFault("disk_full", f"{self.dataset.root}: {free / 2**20:.0f} MiB free, the session keeps "
-                                            f"{need / 2**20:.0f} MiB free for the camera's frames")
+            need = self.buffer_frames * frame * 2 + (256 << 20)
+        need = max(need, (len(self._outstanding) + 1) * frame)
+        for folder in dict.fromkeys((self.dataset.root, Path(self.frames.folder))):
+            free = shutil.disk_usage(folder).free
+            if free < need:
+                raise SessionFault("disk_full", f"{folder}: {free / 2**20:.1f} MiB free, the session keeps "
+                                                f"{need / 2**20:.1f} MiB free for the camera's frames")
+
+    def _camera_disk_full(self) -> str | None:
+        """Why frames went missing, if the camera's folder (or the dataset's) has no room for one."""
+        frame = max(self._largest_frame, 1 << 20)
+        for folder in dict.fromkeys((Path(self.frames.folder), self.dataset.root)):
+            try:
+                free = shutil.disk_usage(folder).free
+            except OSError:
+                continue
+            if free < frame:
+                return (f"{folder}: {free / 2**20:.1f} MiB free, less than one frame ({frame / 2**20:.1f} MiB): "
+                        "the camera's frames cannot be written")
+        return None
 
     # ------------------------------------------------------------------ lost-step check
     def _step_check(self) -> None:
@@ -765,7 +864,16 @@ class RunEngine:
                 raise SessionFault("frame_corrupt", f"{shot.key}: {self._state.attempts[shot.key]} frames in a row "
                                                     f"do not decode ({check.error})")
             return
-        dest = self.dataset.store(check.path, shot.store_as)
+        try:
+            dest = self.dataset.store(check.path, shot.store_as)
+        except OSError as exc:
+            if not is_disk_full(exc):
+                raise
+            # Left in the camera's folder; the shot is retaken once there is room.
+            self._emit("frame_missing", capture=shot.capture, shot=shot.key, attempt=pending.attempt,
+                       reason=f"not stored: {exc.strerror}", file=check.path.name)
+            raise SessionFault("disk_full", f"{shot.key}: storing {check.path.name} in {self.dataset.root} "
+                                            f"failed: {exc.strerror}") from None
         self.frames.forget(check.path)
         self._largest_frame = max(self._largest_frame, check.size)
         self._last_frame = dest.name
@@ -790,9 +898,9 @@ class RunEngine:
         started = max(oldest.fired, time.time() - (time.monotonic() - self._last_arrival)) if self._last_arrival else oldest.fired
         if time.time() - started < self.options.frame_timeout_s:
             return
-        self._retake_waiting()
+        self._retake_waiting(missing=True)
 
-    def _retake_waiting(self, *, arrived: int = 0) -> None:
+    def _retake_waiting(self, *, arrived: int = 0, missing: bool = False) -> None:
         """The camera missed a shutter, stopped, or its clock jumped. Files still arriving
         could belong to any of the waiting shots: none is matched; all are retaken. As
         many files as shots were waiting are set aside as they come (`arrived` came
@@ -811,15 +919,46 @@ class RunEngine:
             self._reject(item, "ambiguous", None)
             arrived += 1
             quiet_until = time.monotonic() + quiet
+        full = self._camera_disk_full()
         worst = None
         for p in waiting:
             self._emit("frame_missing", capture=p.shot.capture, shot=p.shot.key, attempt=p.attempt,
                        timeout_s=self.options.frame_timeout_s, first=p is waiting[0])
             if self._state.attempts.get(p.shot.key, 0) > self.options.frame_retries:
                 worst = p
+        if full is not None and waiting:
+            raise SessionFault("disk_full", f"no frame for {waiting[0].shot.key}: {full}")
+        if missing and waiting and not arrived:
+            self._count_frames_against_shutters(waiting)
         if worst is not None:
             raise SessionFault("frame_missing", f"{worst.shot.key}: no frame from the camera within "
                                                 f"{self.options.frame_timeout_s:g} s, {worst.attempt} shots in a row")
+
+    def _count_frames_against_shutters(self, waiting: list[_Pending]) -> None:
+        """Fewer frames came than shutters fired since no frame was last owed: the camera
+        ignored a trigger (its buffer was full, or it missed the IR frame). Frames are
+        matched by order, so each frame stored for those shots may be a later shot's:
+        they are set aside and retaken, and the run pauses with the cause."""
+        keys = [key for key, _ in self._chain]
+        suspect = [key for key in keys if key in self._state.stored]
+        if not suspect:
+            return  # only the waiting shots had no frame: nothing stored is in doubt
+        most = max(n for _, n in self._chain) + 1
+        for key in suspect:
+            stored = self._state.stored[key]
+            path = self.dataset.root / stored["file"]
+            if path.exists():
+                dest = self.dataset.reject(path, "suspect")
+                self._emit("frame_rejected", capture=stored.get("capture"), shot=key, reason="suspect",
+                           file=str(dest.relative_to(self.dataset.root)), was=stored["file"],
+                           sha256=stored.get("sha256"))
+        self._emit("invalidated", shots=suspect, reason="camera_skipped")
+        self._chain = []
+        raise SessionFault("camera_skipped", f"the camera gave {len(keys) - len(waiting)} frames for {len(keys)} "
+                                             f"shutters ({keys[0]} to {keys[-1]}, up to {most} frames in flight; "
+                                             f"the rig file's camera.buffer_frames is {self.buffer_frames}): it "
+                                             f"ignored a trigger; {len(suspect)} stored frames may be other shots' "
+                                             "and are set aside to be retaken")
 
     def _drain_frames(self, *, fault_pending: bool = False) -> None:
         """Waits until every fired shot has its frame (or is found missing)."""
@@ -924,7 +1063,15 @@ class RunEngine:
         with self._lock:
             event = make_event(kind, capture, **details)
             event["seq"] = self._state.next_seq
-            self._journal.append(event)
+            try:
+                self._journal.append(event)
+            except JournalFull as exc:
+                # The first write that finds the disk full: the reserve's room takes this
+                # record and the fault's; the run pauses before its next shot.
+                if not self._reserve.release():
+                    raise
+                self._disk_full = self._disk_full or str(exc)
+                self._journal.append(event)
             self._records.append(event)
             self._state.apply(event)
         self.bus.publish(event)
@@ -944,7 +1091,14 @@ class RunEngine:
         now = time.monotonic()
         if not force and now < self._manifest_at:
             return
-        write_manifest(self.dataset, self.rig, self.plan, self._records)
+        try:
+            write_manifest(self.dataset, self.rig, self.plan, self._records)
+        except OSError as exc:  # derived from the journal: `btfrig session status` rebuilds it
+            if not is_disk_full(exc):
+                raise
+            self._disk_full = self._disk_full or f"{self.dataset.manifest_path}: {exc.strerror}"
+            self._manifest_at = now + self.options.manifest_every_s
+            return
         done = time.monotonic()
         self._manifest_at = done + max(self.options.manifest_every_s, (done - now) / MANIFEST_COST_SHARE)
 
@@ -974,9 +1128,12 @@ class RunEngine:
             if self._processing is not None:
                 # What is stored gets processed before the run says it stopped.
                 self._processing.finish()
+            self._end_reason = reason
             self._emit("stop", exit_status=exit_status, reason=reason,
                        captures_stored=self.status()["captures_stored"], shots_this_run=self._shots_this_run,
                        timing={k: round(v, 4) for k, v in self.timing.items()})
+        except JournalError as exc:  # no room even for `stop`: the journal ends at its last whole record
+            exit_status, self._end_reason = "failed", str(exc)
         finally:
             # The final state shows only once the journal and the manifest say so.
             with self._lock:

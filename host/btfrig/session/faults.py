@@ -32,6 +32,10 @@ WHAT_TO_DO = {
                       "and the IR receiver sees the LED; then resume (the capture is retaken)", False),
     "frame_corrupt": ("the camera's files do not decode: check the card and the tether cable, then resume "
                       "(the capture is retaken)", False),
+    "camera_skipped": ("the camera took fewer frames than the shutters fired: with several frames in flight its "
+                       "buffer is smaller than camera.buffer_frames in the rig file (lower it there, or resume with "
+                       "buffer_frames below the figure in the message); with one, it missed the IR frame (check the "
+                       "receiver sees the LED). Resume retakes every shot whose frame was in doubt", False),
     "disk_full": ("the dataset's disk is nearly full: free space (or move the dataset), then resume", False),
     "turntable_unknown": ("the turntable (no home switch) was moving when the board or the runner stopped, so where it "
                           "stands is unknown: turn it to its zero mark and resume with --turntable-deg 0 "
@@ -68,6 +72,11 @@ class SessionFault(BtfrigError):
             raise ValueError(f"unknown fault code {code!r}")
         super().__init__(message)
         self.fault = Fault(code, message)
+
+
+class CommandRefused(BtfrigError):
+    """A command the engine cannot take now (its state, or a cause that is still there);
+    nothing changed. The daemon answers it with 409."""
 
 
 class SessionAborted(BtfrigError):

@@ -8,10 +8,16 @@ torn last line (a record half written when the power went): `read_journal` drops
 and says so, and `Journal` cuts it off before appending, so the next record starts on a
 line of its own. A broken line anywhere else is damage, not a crash, and is an error
 naming the file and the line.
+
+A record that cannot be written whole (the disk full, an I/O error) is cut off again
+before `append` raises, so a failed append leaves the journal as it was, never a torn
+line; a full disk raises `JournalFull`, which the run engine turns into its `disk_full`
+pause (btfrig.session.disk_reserve keeps the room that pause needs).
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import threading
@@ -23,6 +29,10 @@ from btfrig.errors import BtfrigError
 
 class JournalError(BtfrigError):
     """The journal cannot be read or written (damaged line, unwritable file)."""
+
+
+class JournalFull(JournalError):
+    """The journal's disk has no room for the next record (nothing of it was kept)."""
 
 
 @dataclass(frozen=True)
@@ -97,6 +107,7 @@ class Journal:
             raise JournalError(f"{self.path}: cannot open the journal for appending: {exc.strerror or exc}") from None
         if not self.records_at_open:
             _fsync_dir(self.path.parent)  # the new file's name must survive a power cut too
+        self._size = os.fstat(self._fd).st_size
 
     def append(self, record: dict) -> None:
         line = (json.dumps(record, separators=(",", ":"), allow_nan=False) + "\n").encode()
@@ -107,7 +118,20 @@ class Journal:
                     written += os.write(self._fd, line[written:])
                 os.fsync(self._fd)
             except OSError as exc:
+                self._cut_back()
+                if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+                    raise JournalFull(f"{self.path}: no room on its disk for the next journal record "
+                                      f"({exc.strerror})") from None
                 raise JournalError(f"{self.path}: cannot append to the journal: {exc.strerror or exc}") from None
+            self._size += len(line)
+
+    def _cut_back(self) -> None:
+        """Removes what a failed append wrote of its line (a full disk takes part of it)."""
+        try:
+            os.ftruncate(self._fd, self._size)
+            os.fsync(self._fd)
+        except OSError:
+            pass  # the file is as the failed write left it; read_journal drops a torn tail
 
     def close(self) -> None:
         with self._lock:
