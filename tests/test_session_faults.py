@@ -219,7 +219,10 @@ def test_a_frame_that_never_comes_is_retaken(session, small_plan) -> None:
     missed = []
 
     # The last capture's trigger is lost: the runner waits for that frame before its
-    # lost-step check, so nothing else is in flight (see docs/sessions.md, "Known limits").
+    # lost-step check. Frames are matched by order, so from the count alone (one frame
+    # fewer than shutters) any shot fired while others were in flight may be the one
+    # the camera ignored: those stored frames are set aside, and the session pauses
+    # with the cause; with nothing else in flight it is retaken at once.
     last_shutter = len(small_plan[1].captures) + 1
 
     def drop(ev: dict) -> bool:
@@ -230,8 +233,17 @@ def test_a_frame_that_never_comes_is_retaken(session, small_plan) -> None:
 
     s.rig.drop = drop
     s.engine.start()
-    assert s.wait_state("complete", "paused") == "complete", s.engine.status()
+    state = s.wait_state("complete", "paused")
     assert any(e["type"] == "frame_missing" for e in s.events)
+    in_flight = next(e["in_flight"] for e in s.events if e["type"] == "shutter" and e["shutter_count"] == last_shutter)
+    if in_flight:
+        assert state == "paused" and s.faults() == ["camera_skipped"], s.engine.status()
+        doubted = next(e for e in s.events if e["type"] == "invalidated")
+        assert doubted["reason"] == "camera_skipped" and len(doubted["shots"]) >= 1
+        _stored_frames_show_their_own_shots(s, small_plan[1])
+        finish(s, small_plan[1])
+    else:
+        assert state == "complete" and not s.faults(), s.engine.status()
     check_complete_dataset(s.root, small_plan[1], darks=1)
 
 
