@@ -50,6 +50,8 @@ RULES = (
          CORE, ("btfrig",), allowed=CORE),
     Rule("sessions never import the daemon or a CLI command",
          ("btfrig.session",), ("btfrig.daemon", "btfrig.commands")),
+    Rule("the renderer imports only the core, iqm (the display model) and itself; it reads a dataset by its layout",
+         ("btfrig.render",), ("btfrig",), allowed=("btfrig.render", "btfrig.iqm", *CORE)),
 )
 
 
@@ -133,8 +135,10 @@ def _write(root: Path, rel: str, text: str = "") -> None:
 def test_every_rule_catches_a_violation(tmp_path):
     pkg = tmp_path / "btfrig"
     for rel in ("__init__.py", "planning/__init__.py", "link/__init__.py", "iqm/__init__.py",
-                "processing/__init__.py", "session/__init__.py", "daemon/__init__.py", "commands/__init__.py"):
+                "processing/__init__.py", "session/__init__.py", "daemon/__init__.py", "commands/__init__.py",
+                "render/__init__.py"):
         _write(pkg, rel)
+    _write(pkg, "render/btf.py", "from btfrig.iqm.display import Display\nfrom btfrig.processing import store\n")
     _write(pkg, "commands/sim.py", "def run():\n    from btfrig_sim.serve import serve\n")
     _write(pkg, "session/runner.py", "from ..daemon import app\n")
     _write(pkg, "processing/decode.py", "import btfrig.link.riglink\n")
@@ -156,6 +160,8 @@ def test_every_rule_catches_a_violation(tmp_path):
     assert "btfrig/link/riglink.py:1: btfrig.link.riglink imports btfrig.session" in text
     assert "btfrig/iqm/vdp.py:2: btfrig.iqm.vdp imports btfrig.rig" in text
     assert "btfrig/rig.py:1: btfrig.rig imports btfrig.planning" in text
+    assert "btfrig/render/btf.py:2: btfrig.render.btf imports btfrig.processing" in text
+    assert "render/btf.py:1" not in text  # the renderer may use iqm's display model
     assert "commands/serve.py" not in text and "plan_gcode.py" not in text
     assert all(line.count("(rule: ") == 1 for line in found)
 

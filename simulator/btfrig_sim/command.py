@@ -37,6 +37,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="read control commands from stdin, one per line (scene, sync, status, reset, stall, "
                         "endstop, uart; docs/simulator.md); each is answered by an `ack` event")
     s.set_defaults(func=run)
+    t = sub.add_parser("truth", help="write the synthetic fabric's ground-truth BTF as a dataset folder",
+                       description="Render the synthetic fabric's BTF straight from its material model (no camera, "
+                                   "noise or registration) at every pair of a product, into a new folder of the "
+                                   "processed-dataset layout (textures.zarr) that `btfrig.render` reads.")
+    t.add_argument("--scheme", default="azari22:azari22", metavar="LIGHT:VIEW",
+                   help="the product (LIGHT:VIEW schemes, a product name or scheme files; default azari22:azari22)")
+    t.add_argument("--size", type=int, default=256, metavar="N", help="side of the tileable tiles in texels (256)")
+    t.add_argument("--texture-size", type=int, default=0, metavar="N",
+                   help="also write the whole sample's textures at N x N texels (default: tiles only)")
+    t.add_argument("--out", type=Path, required=True, metavar="DIR", help="the new folder")
+    t.set_defaults(func=run_truth)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,3 +63,25 @@ def run(args: argparse.Namespace) -> int:
     except BtfrigError as exc:
         print(f"btfrig sim: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1
+
+
+def run_truth(args: argparse.Namespace) -> int:
+    from btfrig.planning.schemes import product
+
+    from btfrig_sim.truth import write_truth
+
+    try:
+        prod = product(args.scheme)
+        pairs = prod.pairs()
+
+        def progress(done: int, total: int) -> None:
+            if done == total or done % 50 == 0:
+                print(f"truth: {done}/{total}", file=sys.stderr, flush=True)
+
+        out = write_truth(args.out, pairs, size=args.size, texture_size=args.texture_size, product=args.scheme,
+                          progress=progress)
+    except BtfrigError as exc:
+        print(f"btfrig sim: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
+    print(f"truth: {len(pairs)} captures of {args.scheme} at {args.size}² in {out}")
+    return 0
