@@ -193,3 +193,13 @@ def test_our_ubo2003_zip_reads_back(tmp_path):
     btf = open_btf(tmp_path / "ubo.zip")
     assert btf.light_dirs.tolist() == [[0, 0], [30, 90]] and btf.view_dirs.tolist() == [[15, 0], [45, 180]]
     assert np.allclose(btf.image(1), images[1], rtol=0.03, atol=0.002)
+
+
+@pytest.mark.parametrize("name", ["directions", "btf", "interpolate", "texture", "renderer"])
+def test_the_docstring_examples_run(name):
+    import doctest
+    import importlib
+
+    module = importlib.import_module(f"btfrig.render.{name}")
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 0 and result.failed == 0, f"{name}: {result.failed} of {result.attempted} failed"
