@@ -226,7 +226,11 @@ def _maps(array: np.ndarray, data_range, normalization: str, weights) -> Salienc
         intensity_pyr = _pyramid(intensity)
     else:  # the three features through one 3-channel pyramid
         stacked = _pyramid(cv2.merge([intensity, rg, by]))
-        intensity_pyr, rg_pyr, by_pyr = ([np.ascontiguousarray(level[:, :, k]) for level in stacked] for k in range(3))
+        # Only the levels centre-surround and the Gabor filters read are split (3 and up):
+        # splitting the full-size levels would copy 25 MB for nothing at 1080p.
+        first = min(CENTRE_LEVELS) - 1
+        intensity_pyr, rg_pyr, by_pyr = ([None] * first + [np.ascontiguousarray(level[:, :, k]) for level in stacked[first:]]
+                                         for k in range(3))
     map_shape = intensity_pyr[MAP_LEVEL - 1].shape
     cell = (array.shape[0] / map_shape[0], array.shape[1] / map_shape[1])
     if all(plane is None or float(plane.max()) - float(plane.min()) <= FEATURE_FLOOR for plane in (intensity, rg, by)):
@@ -310,18 +314,35 @@ def _inside_share(length: int, kernel: np.ndarray) -> np.ndarray:
 def _reduce(image: np.ndarray) -> np.ndarray:
     """One pyramid step: the 7-tap filter, energy-preserving at the borders, every other sample.
 
-    The horizontal pass runs on the full image and its odd columns are dropped before the
-    vertical pass, which runs on half the columns. (H, W) or (H, W, C) float32.
+    The vertical pass runs first and its odd rows are dropped as a strided view (OpenCV
+    reads a row stride without a copy), so the horizontal pass filters only half the rows;
+    its odd columns are then dropped. Each pass thus costs half of what filtering the whole
+    image twice would. The border renormalisation touches only the few rows and columns
+    the kernel overhangs, not the whole level. (H, W) or (H, W, C) float32.
     """
     kernel = PYRAMID_FILTER[::-1].copy()  # convolution order -> OpenCV's correlation
     height, width = image.shape[:2]
-    across = cv2.filter2D(image, cv2.CV_32F, kernel.reshape(1, -1), borderType=cv2.BORDER_CONSTANT)[:, ::2]
-    across = np.ascontiguousarray(across)
-    down = cv2.filter2D(across, cv2.CV_32F, kernel.reshape(-1, 1), borderType=cv2.BORDER_CONSTANT)[::2]
-    share = np.outer(_inside_share(height, kernel)[::2], _inside_share(width, kernel)[::2])
-    if down.ndim == 3:
-        share = share[:, :, None]
-    return np.ascontiguousarray(down / share)
+    down = cv2.filter2D(image, cv2.CV_32F, kernel.reshape(-1, 1), borderType=cv2.BORDER_CONSTANT)[::2]
+    across = cv2.filter2D(down, cv2.CV_32F, kernel.reshape(1, -1), borderType=cv2.BORDER_CONSTANT)
+    out = np.ascontiguousarray(across[:, ::2])
+    _renormalise_borders(out, _inside_share(height, kernel)[::2], _inside_share(width, kernel)[::2])
+    return out
+
+
+def _renormalise_borders(level: np.ndarray, row_share: np.ndarray, col_share: np.ndarray) -> None:
+    """Divide, in place, the samples whose kernel ran over the border by the share inside.
+
+    The share is the outer product of the per-axis shares, and it is 1 away from the
+    borders, so only the overhanging rows and columns need the division.
+    """
+    rows = np.flatnonzero(row_share < 1.0)
+    cols = np.flatnonzero(col_share < 1.0)
+    tail = (None,) * (level.ndim - 2)  # channels, if any, broadcast
+    if rows.size:
+        level[rows] /= (row_share[rows][:, None] * col_share[None, :])[(...,) + tail]
+    if cols.size:
+        inner = np.setdiff1d(np.arange(level.shape[0]), rows)
+        level[np.ix_(inner, cols)] /= (row_share[inner][:, None] * col_share[cols][None, :])[(...,) + tail]
 
 
 def _pyramid(image: np.ndarray) -> list[np.ndarray]:
@@ -411,15 +432,18 @@ def _fade(length: int, border: int) -> np.ndarray:
 
 def _rescale(stack: np.ndarray, span: tuple[float, float] | None) -> np.ndarray:
     """Clamp at 0 and, unless `span` is None, map each map's [min, max] onto `span`."""
-    current = np.maximum(stack.astype(np.float64), 0.0)
+    current = np.maximum(stack, np.float32(0.0), dtype=np.float32)
     if span is None:
         return current
-    low = current.min(axis=(1, 2), keepdims=True)
-    high = current.max(axis=(1, 2), keepdims=True)
+    low = current.min(axis=(1, 2), keepdims=True).astype(np.float64)
+    high = current.max(axis=(1, 2), keepdims=True).astype(np.float64)
     extent = high - low
     flat = extent <= FEATURE_FLOOR  # a flat map: no feature here
-    gain = np.where(flat, 0.0, (span[1] - span[0]) / np.where(flat, 1.0, extent))
-    return np.where(flat, 0.0, (current - low) * gain + span[0])
+    gain = np.where(flat, 0.0, (span[1] - span[0]) / np.where(flat, 1.0, extent)).astype(np.float32)
+    offset = np.where(flat, 0.0, span[0] - low * gain).astype(np.float32)
+    current *= gain
+    current += offset
+    return current
 
 
 _DOG_CACHE: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
@@ -461,10 +485,14 @@ def _smooth(stack: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray
     """rows @ map @ cols for every map of the stack, as two single matrix products.
 
     The wide inhibition kernel spans most of the map, so dense products beat filtering.
+    OpenCV's gemm, not NumPy's BLAS: these products are small (a few tens of MFLOP), and a
+    multi-threaded BLAS spends more on waking and spinning its threads than on the work,
+    which on a busy two-core machine made this step ten times slower.
     """
     count, height, width = stack.shape
-    across = (stack.reshape(count * height, width) @ cols).reshape(count, height, width)
-    down = rows @ across.transpose(1, 0, 2).reshape(height, count * width)
+    across = cv2.gemm(stack.reshape(count * height, width), cols, 1.0, None, 0.0).reshape(count, height, width)
+    down = cv2.gemm(rows, np.ascontiguousarray(across.transpose(1, 0, 2).reshape(height, count * width)),
+                    1.0, None, 0.0)
     return down.reshape(height, count, width).transpose(1, 0, 2)
 
 
@@ -482,7 +510,7 @@ def _excite(stack: np.ndarray, kernel: np.ndarray, rows: np.ndarray, cols: np.nd
 
 def _normalize_iterative(stack: np.ndarray, span: tuple[float, float] | None) -> np.ndarray:
     """Itti and Koch (2000) N(.) on a stack of maps: self-excitation, wide and global inhibition."""
-    current = _rescale(stack, span).astype(np.float32)
+    current = _rescale(stack, span)
     height, width = current.shape[1:]
     excitation, ex_rows, ex_cols, inh_rows, inh_cols = _dog_operators((height, width))
     for _ in range(ITERATIONS):
@@ -495,7 +523,7 @@ def _normalize_iterative(stack: np.ndarray, span: tuple[float, float] | None) ->
 
 def _normalize_maxima(stack: np.ndarray, span: tuple[float, float] | None) -> np.ndarray:
     """Itti et al. (1998) N(.) on a stack of maps: weight by (max - mean other local maxima)^2."""
-    out = _rescale(stack, span).astype(np.float32)
+    out = _rescale(stack, span)
     for current in out:
         top = float(current.max())
         if top <= FEATURE_FLOOR:
