@@ -83,6 +83,23 @@ def best_times(functions: dict, repeats: int) -> dict:
     return {name: min(values) for name, values in times.items()}
 
 
+def one_thread_cpu_times(functions: list, repeats: int) -> list[float]:
+    """Least CPU time of each function with OpenCV on one thread: what a call costs the
+    machine, which other jobs on a shared machine do not inflate as they do wall time."""
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        times = [[] for _ in functions]
+        for _ in range(repeats):
+            for k, function in enumerate(functions):
+                start = time.process_time()
+                function()
+                times[k].append(time.process_time() - start)
+    finally:
+        cv2.setNumThreads(threads)
+    return [min(values) for values in times]
+
+
 def test_bench_iqm_vdp():
     reference, test = colour_jpeg_pair()
     height, width = reference.shape[:2]
@@ -119,6 +136,8 @@ def test_bench_iqm_vdp():
     t_vdp, t_csf, t_ssim, t_daly = best["vdp"], best["csf"], best["ssim"], best["daly"]
     t_vab, t_vab_auto = best["vabiqm"], best["vabiqm_auto"]
     t_sal, t_spectral, t_fine = best["saliency"], best["spectral"], best["fine"]
+    cpu_sal, cpu_fine = one_thread_cpu_times([lambda: saliency(reference), lambda: fine.computeSaliency(bgr)],
+                                             repeats=5)
     load = os.getloadavg()[0]  # the machine is shared: the same-run ratios are what carries over
 
     # VABIQM pools over the selected pixels; its per-pixel visibility S is the full image's
@@ -144,6 +163,7 @@ rounds, each measure once per round in turn. Load average (1 min) at the end of 
 | `vabiqm`, saliency-derived selection ({vab_auto.selected_share:.0%} selected, {vab_auto.processed_share:.0%} processed) | {t_vab_auto * 1e3:.0f} ms | `vdp` (same run) | {t_vdp * 1e3:.0f} ms | {t_vdp / t_vab_auto:.2f}× | |
 | `saliency` (Itti-Koch as the SaliencyToolbox builds it, 42 feature maps) | **{t_sal * 1e3:.0f} ms** | OpenCV spectral residual (64×64 thumbnail) | {t_spectral * 1e3:.1f} ms | {t_sal / t_spectral:.0f}× its time | < {SALIENCY_TARGET_S * 1e3:.0f} ms |
 | `saliency` | {t_sal * 1e3:.0f} ms | OpenCV fine-grained (full resolution) | {t_fine * 1e3:.0f} ms | {t_fine / t_sal:.1f}× faster | |
+| `saliency`, CPU time with OpenCV on one thread | {cpu_sal * 1e3:.0f} ms | OpenCV fine-grained, one thread | {cpu_fine * 1e3:.0f} ms | {cpu_fine / cpu_sal:.1f}× faster | |
 
 Results on this pair: VDP P > 0.75 on {full.p75_share:.1%} of the pixels, P > 0.95 on
 {full.p95_share:.1%}. VABIQM on the quarter: P > 0.75 on {vab.p75_share:.1%} of the selected
@@ -154,7 +174,7 @@ maximum on average (99th percentile {np.percentile(mismatch, 99):.4f}).
 Rerun: `.venv/bin/python -m pytest -q -s tests/bench/bench_iqm_vdp.py`.""",
     )
     print(f"vdp {t_vdp:.3f}s (cold {t_vdp_cold:.3f}s), csf {t_csf:.3f}s, ssim {t_ssim:.3f}s, "
-          f"vabiqm quarter {t_vab:.3f}s, auto {t_vab_auto:.3f}s, saliency {t_sal:.3f}s, "
+          f"vabiqm quarter {t_vab:.3f}s, auto {t_vab_auto:.3f}s, saliency {t_sal:.3f}s (cpu {cpu_sal:.3f}s), "
           f"spectral {t_spectral:.4f}s, fine {t_fine:.3f}s")
     assert full.probability_map.shape == (height, width)
     assert 0.0 < full.p75_share < 1.0
