@@ -21,33 +21,30 @@ whatever the dataset's size. The session's start darks make the master dark.
 
 from __future__ import annotations
 
-import hashlib
-import multiprocessing
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Callable
 
 import numpy as np
 
 import btfrig
 from btfrig.errors import BtfrigError
-from btfrig.atomic_file import write_atomic
-from btfrig.config_yaml import dump_json_yaml
 from btfrig.planning.kinematics import direction, sample_rotation
 
 from .calibration import Calibration, load_calibration
+from .cluster import DaskCluster, LocalPool, scheduler_address
 from .dark import MasterDark, master_dark
 from .errors import ProcessingError
 from .frame import process_frame
+from .processing_manifest import PROCESSING_MANIFEST, file_sha256, write_processing_manifest
 from .raw import read_exposure_s, read_mosaic
 from .registration import HolderMarkers
-from .store import STORE_NAME, mark_processed, open_store, write_capture, write_metadata
+from .store import (STORE_NAME, check_store, mark_processed, missing_from_store, open_store, set_processed,
+                    write_capture, write_metadata)
 
 PROCESSING_JOURNAL = "processing.jsonl"
-PROCESSING_MANIFEST = "processing.yaml"
 
 
 @dataclass
@@ -76,6 +73,7 @@ class RunSummary:
     processed: list[int] = field(default_factory=list)
     skipped: list[int] = field(default_factory=list)
     failed: dict[int, str] = field(default_factory=dict)
+    redone: dict[int, str] = field(default_factory=dict)  # journalled done but processed again: why
 
 
 _CONTEXT: Context | None = None
@@ -135,43 +133,37 @@ def _session_dark(ds, state) -> tuple[MasterDark | None, list[str]]:
     return master_dark(frames, exposure_s=exposure or 0.0), files
 
 
-class _Executor:
-    """A local process pool or a Dask cluster behind one submit/as-completed interface."""
+def _open_executor(context: Context, *, workers: int, scheduler: str | None, timeout_s: float,
+                   root: Path, state, cal: Calibration):
+    if not scheduler:
+        return LocalPool(context, workers=workers, initializer=_init_worker)
+    cluster = DaskCluster(scheduler, timeout_s=timeout_s)
+    frames = sorted((k, r) for k, r in state.stored.items() if k.startswith("capture:") and r.get("file"))
+    frame = None
+    if frames:
+        rel = frames[0][1]["file"]
+        try:
+            frame = (rel, (root / rel).stat().st_size)
+        except OSError:
+            frame = None  # the local read reports it as that capture's failure
+    cluster.send(context, root=root, plan_sha256=file_sha256(root / "plan.yaml"), frame=frame,
+                 calibration_sha256=cal.sha256)
+    return cluster
 
-    def __init__(self, context: Context, *, workers: int, scheduler: str | None) -> None:
-        self.scheduler = scheduler
-        if scheduler:
-            from distributed import Client
 
-            self.client = Client(scheduler)
-            self.ctx = self.client.scatter(context, broadcast=True)
-        else:
-            # forkserver, not fork: rawpy (LibRaw with OpenMP) can deadlock in a forked child.
-            self.pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(context,),
-                                            mp_context=multiprocessing.get_context("forkserver"))
-        self.workers = workers if not scheduler else max(1, len(self.client.scheduler_info().get("workers", {})))
-
-    def submit(self, job: Job):
-        if self.scheduler:
-            return self.client.submit(run_job, job, self.ctx, pure=False)
-        return self.pool.submit(run_job, job)
-
-    def wait_one(self, futures: list):
-        if self.scheduler:
-            from distributed import wait
-
-            done, _ = wait(futures, return_when="FIRST_COMPLETED")
-        else:
-            from concurrent.futures import FIRST_COMPLETED, wait
-
-            done, _ = wait(futures, return_when=FIRST_COMPLETED)
-        return list(done)
-
-    def close(self) -> None:
-        if self.scheduler:
-            self.client.close()
-        else:
-            self.pool.shutdown()
+def _redo_set(redo, plan) -> set[int]:
+    """`redo` ("all", or capture indices) checked against the plan."""
+    if redo is None:
+        return set()
+    indices = {c.index for c in plan.captures}
+    if redo == "all":
+        return indices
+    wanted = {int(c) for c in redo}
+    unknown = sorted(wanted - indices)
+    if unknown:
+        raise ProcessingError(f"--redo: capture {unknown[0]} is not in the plan (captures "
+                              f"{min(indices)}-{max(indices)})" if indices else "--redo: the plan has no captures")
+    return wanted
 
 
 def process_dataset(
@@ -187,16 +179,21 @@ def process_dataset(
     progress: Callable[[int, int], None] | None = None,
     wake: Callable[[], bool] | None = None,
     on_calibration: Callable[[dict], None] | None = None,
+    redo=None,
+    scheduler_timeout_s: float = 10.0,
 ) -> RunSummary:
     """Process every stored capture of `dataset` (see the module docstring).
 
     Parameters
     ----------
     dataset : path
+        Relative paths are resolved here, before anything is sent to a worker.
     calibration : path, optional
         A calibration directory; default: the one the dataset was last processed with.
     scheduler : str, keyword-only
-        Address of a Dask distributed scheduler; default a local process pool.
+        Address of a Dask distributed scheduler (``tcp://HOST:PORT``); default a local
+        process pool. The cluster is checked (scheduler, workers, the dataset seen by
+        each worker) before anything is written; a `ClusterError` says what failed.
     workers : int, keyword-only
         Local pool size (default: the CPU count).
     follow : bool, keyword-only
@@ -208,98 +205,147 @@ def process_dataset(
         then end). The session runner's hand-on (`btfrig process --feed`) uses it.
     on_calibration : callable(dict), keyword-only
         Called once with the calibration used ({name, sha256, directory}).
+    redo : "all" or iterable of int, keyword-only
+        Captures to process again even though the journal and the store hold them.
+        ``"all"`` also replaces a store of another size.
+    scheduler_timeout_s : float, keyword-only
+        How long the scheduler, and then its first worker, may take to answer.
     """
-    root = Path(dataset)
-    calibration_dir = Path(calibration) if calibration else _previous_calibration(root)
-    cal = load_calibration(calibration_dir)
-    journal = _open_journal(root)
+    root = Path(dataset).expanduser().resolve()
+    if not root.is_dir():
+        raise ProcessingError(f"{root}: no such dataset folder")
+    if calibration:
+        calibration_dir = Path(calibration).expanduser().resolve()
+        cal = load_calibration(calibration_dir)
+    else:
+        calibration_dir, cal = _previous_calibration(root)
+    ds, rig, plan, state, stopped = _session(root)
+    redo_set = _redo_set(redo, plan)
+    store_path = root / STORE_NAME
+    # Read-only checks first: nothing is written until the workers have answered.
+    if redo != "all":
+        check_store(store_path, captures=len(plan.captures), size=size, tile_size=tile_size)
+    if scheduler:
+        scheduler_address(scheduler)
+    dark, dark_files = _session_dark(ds, state)
+    if dark is None:
+        dark = cal.dark
+    if dark is not None:
+        dark.pattern  # computed here once, and sent to the workers with the master
+    context = Context(cal, HolderMarkers.from_rig(rig), dark, size, tile_size, tuple(rig.sample.size_mm))
+    executor = _open_executor(context, workers=workers or os.cpu_count() or 1, scheduler=scheduler,
+                              timeout_s=scheduler_timeout_s, root=root, state=state, cal=cal)
     summary = RunSummary()
     try:
-        ds, rig, plan, state, stopped = _session(root)
-        dark, dark_files = _session_dark(ds, state)
-        if dark is None:
-            dark = cal.dark
-        if dark is not None:
-            dark.pattern  # computed here once, and sent to the workers with the master
-        context = Context(cal, HolderMarkers.from_rig(rig), dark, size, tile_size, tuple(rig.sample.size_mm))
-        joints = list(plan.captures[0].steps) if plan.captures else list(rig.joints)
-        store_path = root / STORE_NAME
-        attrs = {"calibration": {"name": cal.name, "sha256": cal.sha256, "directory": str(calibration_dir)},
-                 "size": size, "tile_size": tile_size, "sample_mm": list(rig.sample.size_mm),
-                 "units": "BTF, 1/sr (radiance per unit irradiance on a plane facing the lamp), linear sRGB",
-                 "convention": "row 0 = sample +y edge, column 0 = sample -x edge; angles Bonn, degrees",
-                 "software": {"name": "btfrig", "version": btfrig.__version__}}
-        store = open_store(store_path, captures=len(plan.captures), size=size, tile_size=tile_size, joints=joints, attrs=attrs)
+        _run(root, ds, rig, plan, state, stopped, executor, summary, cal=cal, calibration_dir=calibration_dir,
+             dark_files=dark_files, size=size, tile_size=tile_size, scheduler=scheduler, redo=redo, redo_set=redo_set,
+             follow=follow, poll_s=poll_s, progress=progress, wake=wake, on_calibration=on_calibration)
+    finally:
+        executor.close()
+    return summary
+
+
+def _run(root, ds, rig, plan, state, stopped, executor, summary, *, cal, calibration_dir, dark_files, size, tile_size,
+         scheduler, redo, redo_set, follow, poll_s, progress, wake, on_calibration) -> None:
+    """The run itself, once the executor is ready: the store, the journal, the passes."""
+    store_path = root / STORE_NAME
+    store_existed = store_path.exists()
+    joints = list(plan.captures[0].steps) if plan.captures else list(rig.joints)
+    calibration_attrs = {"name": cal.name, "sha256": cal.sha256, "directory": os.path.relpath(calibration_dir, root)}
+    attrs = {"calibration": calibration_attrs,
+             "size": size, "tile_size": tile_size, "sample_mm": list(rig.sample.size_mm),
+             "units": "BTF, 1/sr (radiance per unit irradiance on a plane facing the lamp), linear sRGB",
+             "convention": "row 0 = sample +y edge, column 0 = sample -x edge; angles Bonn, degrees",
+             "software": {"name": "btfrig", "version": btfrig.__version__}}
+    store = open_store(store_path, captures=len(plan.captures), size=size, tile_size=tile_size, joints=joints,
+                       attrs=attrs, remake=redo == "all")
+    journal = _open_journal(root)
+    try:
         write_metadata(store, angles_deg=[c.achieved.as_tuple() for c in plan.captures],
                        light_dir=[direction(c.achieved.theta_i, c.achieved.phi_i) for c in plan.captures],
                        view_dir=[direction(c.achieved.theta_o, c.achieved.phi_o) for c in plan.captures],
                        steps=[[c.steps[j] for j in joints] for c in plan.captures],
                        exposure_s=[rig.camera.exposure_s] * len(plan.captures))
-        journal.append({"type": "run", "time": time.time(), "calibration": attrs["calibration"], "dark_frames": dark_files,
-                        "scheduler": scheduler or "local"})
+        journal.append({"type": "run", "time": time.time(), "calibration": calibration_attrs, "dark_frames": dark_files,
+                        "scheduler": scheduler_address(scheduler) if scheduler else "local",
+                        "redo": sorted(redo_set) if redo_set else None})
         if on_calibration:
-            on_calibration(dict(attrs["calibration"]))
-        n_workers = workers or os.cpu_count() or 1
-        executor = _Executor(context, workers=n_workers, scheduler=scheduler)
-        try:
-            queued: set[int] = set()
-            last_pass = False
-            while True:
-                done = _processing_state(root)
-                jobs = []
-                for c in plan.captures:
-                    rec = state.stored.get(f"capture:{c.index}")
-                    if rec is None or c.index in queued:
-                        continue
-                    prev = done.get(c.index)
-                    if prev and prev.get("calibration_sha256") == cal.sha256 and prev.get("frame_sha256") == rec.get("sha256"):
-                        summary.skipped.append(c.index)
-                        queued.add(c.index)
-                        continue
-                    path = ds.root / rec["file"]
-                    try:
-                        exposure = read_exposure_s(path)
-                    except ProcessingError:
-                        exposure = None  # the worker reads the frame and reports what is wrong with it
-                    jobs.append(Job(c.index, str(path), rec.get("sha256", ""), exposure or rig.camera.exposure_s,
-                                    sample_rotation(rig, c.joint_deg)))
-                    queued.add(c.index)
-                _run_jobs(executor, jobs, store, store_path, journal, cal, summary, progress, len(plan.captures))
-                if last_pass:
-                    break
-                if wake is not None:
-                    last_pass = not wake()
-                elif not follow or stopped:
-                    break
-                else:
-                    time.sleep(poll_s)
-                ds, rig, plan, state, stopped = _session(root)
-        finally:
-            executor.close()
-        final = _processing_state(root)
-        mark_processed(store, np.array(sorted(c for c, r in final.items() if r.get("calibration_sha256") == cal.sha256), int))
+            on_calibration(dict(calibration_attrs))
+        held: set[int] = set()  # captures the store holds, checked or written by this run
+        queued: set[int] = set()
+        last_pass = False
+        while True:
+            done = _processing_state(root)
+            jobs = []
+            for c in plan.captures:
+                rec = state.stored.get(f"capture:{c.index}")
+                if rec is None or c.index in queued:
+                    continue
+                queued.add(c.index)
+                prev = done.get(c.index)
+                if prev and prev.get("calibration_sha256") == cal.sha256 and prev.get("frame_sha256") == rec.get("sha256"):
+                    if c.index in redo_set:
+                        summary.redone[c.index] = "--redo"
+                    else:
+                        why = missing_from_store(store_path, c.index, prev.get("chunks_sha256"))
+                        if why is None:
+                            summary.skipped.append(c.index)
+                            held.add(c.index)
+                            continue
+                        summary.redone[c.index] = why if store_existed else f"{STORE_NAME} was missing"
+                path = ds.root / rec["file"]
+                try:
+                    exposure = read_exposure_s(path)
+                except ProcessingError:
+                    exposure = None  # the worker reads the frame and reports what is wrong with it
+                jobs.append(Job(c.index, str(path), rec.get("sha256", ""), exposure or rig.camera.exposure_s,
+                                sample_rotation(rig, c.joint_deg)))
+            # A flag stands only beside its texture: the captures about to be redone lose theirs first.
+            set_processed(store, [j.capture for j in jobs], 0)
+            _run_jobs(executor, jobs, store, store_path, journal, cal, summary, progress, len(plan.captures), held)
+            if last_pass:
+                break
+            if wake is not None:
+                last_pass = not wake()
+            elif not follow or stopped:
+                break
+            else:
+                time.sleep(poll_s)
+            ds, rig, plan, state, stopped = _session(root)
+        final = {c: r for c, r in _processing_state(root).items() if c in held}
+        mark_processed(store, np.array(sorted(final), int))
         write_processing_manifest(root, cal, calibration_dir, final, summary)
     finally:
         journal.close()
-    return summary
 
 
-def _run_jobs(executor, jobs, store, store_path, journal, cal, summary, progress, total) -> None:
+def _run_jobs(executor, jobs, store, store_path, journal, cal, summary, progress, total, held: set[int]) -> None:
     in_flight: list = []
+    owner: dict = {}
     pending = list(jobs)
     limit = 2 * executor.workers
     while pending or in_flight:
         while pending and len(in_flight) < limit:
-            in_flight.append(executor.submit(pending.pop(0)))
+            job = pending.pop(0)
+            fut = executor.submit(run_job, job)
+            owner[fut] = job
+            in_flight.append(fut)
         for fut in executor.wait_one(in_flight):
             in_flight.remove(fut)
-            capture, tex, tile, info = fut.result()
-            job_sha = next((j.frame_sha256 for j in jobs if j.capture == capture), "")
+            job = owner.pop(fut)
+            try:
+                capture, tex, tile, info = fut.result()
+            except Exception as exc:  # noqa: BLE001 - a worker lost beyond Dask's retries: that capture fails, not the run
+                capture, tex, tile, info = job.capture, None, None, {
+                    "error": f"the worker processing it failed: {type(exc).__name__}: {' '.join(str(exc).split())}"}
+            job_sha = job.frame_sha256
             if tex is None:
                 summary.failed[capture] = info["error"]
                 journal.append({"type": "failed", "capture": capture, "error": info["error"], "time": time.time()})
                 continue
             chunks = write_capture(store, store_path, capture, tex, tile)
+            set_processed(store, [capture], 1)
+            held.add(capture)
             journal.append({"type": "processed", "capture": capture, "frame_sha256": job_sha,
                             "calibration_sha256": cal.sha256, "chunks_sha256": chunks, "info": info, "time": time.time()})
             summary.processed.append(capture)
@@ -315,65 +361,25 @@ def _open_journal(root: Path):
     return Journal(root / PROCESSING_JOURNAL)
 
 
-def _previous_calibration(root: Path) -> Path:
+def _previous_calibration(root: Path) -> tuple[Path, Calibration]:
+    """The calibration the dataset was last processed with: its directory is recorded
+    relative to the dataset (absolute in older datasets), and it must still be the same
+    calibration (SHA-256), or processing would silently change what the store holds."""
     import json
 
     path = root / PROCESSING_MANIFEST
-    if path.exists():
-        d = json.loads(path.read_text())
-        if d.get("calibration", {}).get("directory"):
-            return Path(d["calibration"]["directory"])
-    raise ProcessingError(f"{root}: never processed before; give --calibration DIR")
+    recorded = json.loads(path.read_text()).get("calibration", {}) if path.exists() else {}
+    if not recorded.get("directory"):
+        raise ProcessingError(f"{root}: never processed before; give --calibration DIR")
+    directory = (root / recorded["directory"]).resolve()
+    if not directory.is_dir():
+        raise ProcessingError(f"{root}: last processed with calibration {recorded.get('name')!r} at "
+                              f"{recorded['directory']} (from the dataset), which is not there; give --calibration DIR")
+    cal = load_calibration(directory)
+    if recorded.get("sha256") and cal.sha256 != recorded["sha256"]:
+        raise ProcessingError(f"{directory}: not the calibration {root.name} was last processed with (SHA-256 "
+                              f"{cal.sha256[:12]}…, was {recorded['sha256'][:12]}…); give --calibration {directory} "
+                              "to reprocess with it as it is now")
+    return directory, cal
 
 
-def _file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-def dataset_files(root: Path) -> Iterator[Path]:
-    """Every regular file of the dataset except the manifests that list them."""
-    for p in sorted(root.rglob("*")):
-        if p.is_file() and p.name not in (PROCESSING_MANIFEST, "dataset.yaml") and not p.name.startswith("."):
-            yield p
-
-
-def _file_hashes(root: Path, done: dict[int, dict]) -> dict[str, str]:
-    """SHA-256 of every file: frames as the session journalled them when it stored them
-    (re-reading 6561 RAW files per run would dominate), chunks as processing wrote them,
-    everything else read now."""
-    from btfrig.session.journal import read_journal
-    from .store import chunk_path
-
-    known: dict[str, str] = {}
-    for r in read_journal(root / "journal.jsonl").records:
-        if r.get("type") == "frame_stored" and r.get("file") and r.get("sha256"):
-            known[r["file"]] = r["sha256"]
-    for c, r in done.items():
-        for array, sha in (r.get("chunks_sha256") or {}).items():
-            known[str(chunk_path(STORE_NAME, array, c))] = sha
-    return {rel: known.get(rel) or _file_sha256(p) for p in dataset_files(root) if (rel := str(p.relative_to(root)))}
-
-
-def write_processing_manifest(root: Path, cal: Calibration, calibration_dir: Path, done: dict[int, dict], summary: RunSummary) -> dict:
-    """processing.yaml: the calibration used, every capture's result, and a SHA-256 of every file."""
-    captures = {str(c): {"registration": r["info"].get("registration"), "dark_k": r["info"].get("dark_k"),
-                         "obliquity_deg": r["info"].get("obliquity_deg"), "markers_found": r["info"].get("markers_found"),
-                         "frame_sha256": r.get("frame_sha256"), "chunks_sha256": r.get("chunks_sha256"),
-                         "calibration_sha256": r.get("calibration_sha256")}
-                for c, r in sorted(done.items())}
-    manifest = {
-        "format": "btfrig-processing/1",
-        "software": {"name": "btfrig", "version": btfrig.__version__},
-        "calibration": {"name": cal.name, "directory": str(calibration_dir), "sha256": cal.sha256},
-        "store": STORE_NAME,
-        "processed": len([c for c in done.values() if c.get("calibration_sha256") == cal.sha256]),
-        "failed": {str(k): v for k, v in sorted(summary.failed.items())},
-        "captures": captures,
-        "files": _file_hashes(root, done),
-    }
-    write_atomic(root / PROCESSING_MANIFEST, dump_json_yaml(manifest).encode())
-    return manifest

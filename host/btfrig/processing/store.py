@@ -8,12 +8,15 @@
       view_dir     [capture, 3] float64   achieved ωo, sample frame
       steps        [capture, joint] int64 the pose in microsteps (joint names in attrs)
       exposure_s   [capture] float64
-      processed    [capture] uint8        1 once the capture's chunk is written
+      processed    [capture] uint8        1 only while the capture's texture is in the store
 
 Any tool opens it with ``zarr.open_group(path)`` or ``dask.array.from_zarr(path,
 component="textures")``. zarr writes every chunk through a temporary file and a rename;
 `write_capture` also fsyncs the chunk before returning, so a capture that the
-processing journal calls done is on disk.
+processing journal calls done is on disk. The journal alone is not trusted, though:
+`missing_from_store` checks that the chunks it names are there with the bytes it
+hashed, so a store deleted or damaged behind the journal's back is redone, never
+reported done over zeros (zarr reads a missing chunk as its fill value).
 """
 
 from __future__ import annotations
@@ -29,18 +32,43 @@ from .errors import ProcessingError
 STORE_NAME = "textures.zarr"
 
 
-def open_store(path: str | Path, *, captures: int, size: int, tile_size: int, joints: list[str], attrs: dict) -> "object":
-    """Open (or create) the store for `captures` captures; refuse one made with another shape."""
+def check_store(path: str | Path, *, captures: int, size: int, tile_size: int) -> bool:
+    """Whether the store at `path` exists (read only); a ProcessingError if it has another shape."""
     import zarr
 
     path = Path(path)
-    root = zarr.open_group(str(path), mode="a")
-    if "textures" in root:
-        shape = root["textures"].shape
-        if shape != (captures, size, size, 3) or root["tiles"].shape[1] != tile_size:
-            raise ProcessingError(f"{path}: holds textures of shape {shape}, this run makes "
-                                  f"{(captures, size, size, 3)}; remove it or process with the same size")
+    if not path.exists():
+        return False
+    try:
+        root = zarr.open_group(str(path), mode="r")
+        shape, tiles = root["textures"].shape, root["tiles"].shape
+    except Exception as exc:  # noqa: BLE001 - zarr raises several kinds for a folder that is not its store
+        raise ProcessingError(f"{path}: not a texture store ({' '.join(str(exc).split()) or type(exc).__name__}); "
+                              "give --redo all to make it anew") from None
+    if shape != (captures, size, size, 3) or tiles[1] != tile_size:
+        raise ProcessingError(f"{path}: holds {shape[0]} textures of {shape[1]}², this run makes {captures} of "
+                              f"{size}²; give --size {shape[1]} to add to it, or --redo all to make it anew")
+    return True
+
+
+def open_store(path: str | Path, *, captures: int, size: int, tile_size: int, joints: list[str], attrs: dict,
+               remake: bool = False) -> "object":
+    """Open (or create) the store for `captures` captures. `remake`: a store of another
+    shape (or no store at all) is replaced by an empty one; otherwise it is refused."""
+    import shutil
+
+    import zarr
+
+    path = Path(path)
+    if remake:
+        try:
+            check_store(path, captures=captures, size=size, tile_size=tile_size)
+        except ProcessingError:
+            shutil.rmtree(path)
     else:
+        check_store(path, captures=captures, size=size, tile_size=tile_size)
+    root = zarr.open_group(str(path), mode="a")
+    if "textures" not in root:
         root.create_array("textures", shape=(captures, size, size, 3), chunks=(1, size, size, 3), dtype="float16", fill_value=0)
         root.create_array("tiles", shape=(captures, tile_size, tile_size, 3), chunks=(1, tile_size, tile_size, 3),
                           dtype="float16", fill_value=0)
@@ -89,7 +117,34 @@ def write_capture(root, store_path: str | Path, capture: int, normtexture: np.nd
     return out
 
 
+def missing_from_store(store_path: str | Path, capture: int, chunks_sha256: dict | None) -> str | None:
+    """Why the store does not hold the chunks the processing journal recorded for
+    `capture` (None: it holds them, byte for byte)."""
+    if not chunks_sha256 or set(chunks_sha256) != {"textures", "tiles"}:
+        return "the processing journal has no chunk hashes for it"
+    for array, sha in sorted(chunks_sha256.items()):
+        p = chunk_path(store_path, array, capture)
+        try:
+            with open(p, "rb") as f:
+                got = hashlib.file_digest(f, "sha256").hexdigest()
+        except FileNotFoundError:
+            return f"{Path(store_path).name} holds no {array} chunk for it"
+        if got != sha:
+            return f"its {array} chunk in {Path(store_path).name} is not the one processed"
+    return None
+
+
+def set_processed(root, captures, value: int) -> None:
+    """Set the processed flag of `captures` (1 only after their chunks are written)."""
+    captures = np.asarray(sorted(captures), int)
+    if captures.size:
+        flags = np.asarray(root["processed"][:])
+        flags[captures] = value
+        root["processed"][:] = flags
+
+
 def mark_processed(root, captures: np.ndarray) -> None:
+    """Flag exactly `captures` (those the store was checked to hold) as processed."""
     flags = np.zeros(root["processed"].shape, np.uint8)
     flags[np.asarray(captures, int)] = 1
     root["processed"][:] = flags
