@@ -47,7 +47,9 @@ def check_processed_once(dataset: Path, manifest: dict, cal_dir: Path) -> None:
     import zarr
 
     cal = load_calibration(cal_dir)
-    assert manifest["calibration"] == {"name": cal.name, "sha256": cal.sha256, "directory": str(cal_dir.resolve())}
+    # The directory is recorded relative to the dataset, so that a copied dataset still finds it.
+    assert manifest["calibration"] == {"name": cal.name, "sha256": cal.sha256,
+                                       "directory": os.path.relpath(cal_dir.resolve(), dataset.resolve())}
     assert manifest["processing"]["status"] == "done" and not manifest["processing"]["failed"]
     done = processed_records(dataset)
     by_capture: dict[int, list[dict]] = {}
