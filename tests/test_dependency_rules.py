@@ -20,6 +20,10 @@ HOST_PACKAGE = Path(__file__).resolve().parents[1] / "host" / "btfrig"
 # The top of the package: shared by everyone, importing no sub-package.
 CORE = ("btfrig.rig", "btfrig.config_yaml", "btfrig.errors", "btfrig.atomic_file", "btfrig.firmware_facts")
 
+# The session's data modules: what processing and the daemon's readers may load.
+SESSION_DATA = tuple(f"btfrig.session.{m}" for m in ("dataset", "journal", "replay", "manifest", "states", "faults",
+                                                      "events", "frames", "disk_reserve"))
+
 
 @dataclass(frozen=True)
 class Rule:
@@ -50,6 +54,13 @@ RULES = (
          CORE, ("btfrig",), allowed=CORE),
     Rule("sessions never import the daemon or a CLI command",
          ("btfrig.session",), ("btfrig.daemon", "btfrig.commands")),
+    Rule("processing reads a session only as data: its dataset, journal and replay (never the engine or a device)",
+         ("btfrig.processing",), ("btfrig.session",),
+         allowed=("btfrig.session.dataset", "btfrig.session.journal", "btfrig.session.replay")),
+    Rule("the session as data (dataset, journal, replay, manifest, states, faults, events) never imports the "
+         "engine, a device or the link",
+         SESSION_DATA, ("btfrig.session.engine", "btfrig.session.device", "btfrig.session.processing_hook",
+                        "btfrig.link")),
     Rule("the renderer imports only the core, iqm (the display model) and itself; it reads a dataset by its layout",
          ("btfrig.render",), ("btfrig",), allowed=("btfrig.render", "btfrig.iqm", *CORE)),
 )
@@ -142,6 +153,9 @@ def test_every_rule_catches_a_violation(tmp_path):
     _write(pkg, "commands/sim.py", "def run():\n    from btfrig_sim.serve import serve\n")
     _write(pkg, "session/runner.py", "from ..daemon import app\n")
     _write(pkg, "processing/decode.py", "import btfrig.link.riglink\n")
+    _write(pkg, "processing/pipeline.py", "def _session(root):\n    from btfrig.session.engine import RunEngine\n"
+                                          "from btfrig.session.replay import replay\n")
+    _write(pkg, "session/replay.py", "from .engine import RunEngine\n")
     _write(pkg, "planning/planner.py", "from btfrig.rig import Rig\nfrom btfrig.link import plan_gcode\n")
     _write(pkg, "link/riglink.py", "from btfrig.session import journal\n")
     _write(pkg, "iqm/vdp.py", "import importlib\nrig = importlib.import_module('btfrig.rig')\n")
@@ -156,6 +170,9 @@ def test_every_rule_catches_a_violation(tmp_path):
     assert "btfrig/session/runner.py:1: btfrig.session.runner imports btfrig.daemon (rule: nothing imports" in text
     assert "btfrig/processing/decode.py:1: btfrig.processing.decode imports btfrig.link.riglink" in text
     assert "btfrig/planning/planner.py:2: btfrig.planning.planner imports btfrig.link" in text
+    assert "btfrig/processing/pipeline.py:2: btfrig.processing.pipeline imports btfrig.session.engine" in text
+    assert "pipeline.py:3" not in text  # processing reads a session through the replay
+    assert "btfrig/session/replay.py:1: btfrig.session.replay imports btfrig.session.engine" in text
     assert "planner.py:1" not in text  # planning may use the rig description
     assert "btfrig/link/riglink.py:1: btfrig.link.riglink imports btfrig.session" in text
     assert "btfrig/iqm/vdp.py:2: btfrig.iqm.vdp imports btfrig.rig" in text

@@ -18,7 +18,9 @@ from pathlib import Path
 import pytest
 
 from btfrig.link.riglink import RigLink
-from btfrig.session import Dataset, RunEngine, SessionOptions, WatchedFolder
+from btfrig.session import Dataset, WatchedFolder
+from btfrig.session.engine import RunEngine, SessionOptions
+from btfrig.session.faults import CommandRefused
 from btfrig_sim.rigmodel import power_up_steps, rig_model
 from btfrig_sim.serve import CameraWorker
 from btfrig_sim.twin.rig import TwinRig
@@ -107,7 +109,10 @@ class Session:
 
     def close(self) -> None:
         if self.engine.state not in ("complete", "aborted", "failed", "suspended"):
-            self.engine.abort()
+            try:
+                self.engine.abort()
+            except CommandRefused:
+                pass  # it ended (or was told to) meanwhile
             self.engine.wait(60)
         self.rig.stop()
 

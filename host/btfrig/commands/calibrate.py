@@ -94,7 +94,8 @@ def run(args: argparse.Namespace) -> int:
 def _session(args: argparse.Namespace, rig) -> int:
     from btfrig.calibrating import CalibrationRunner, ConsolePrompter, plan_for
     from btfrig.calibrating.parts import check_ready
-    from btfrig.session import PortDevice, SimDevice, WatchedFolder, device_spec
+    from btfrig.session import WatchedFolder
+    from btfrig.session.device import PortDevice, SimDevice, device_spec
 
     plan = plan_for(args.part, rig, light_deg=args.light_deg, frames=args.shots)
     check_ready(args.part, args.out)  # before the rig moves: colour needs the flat field

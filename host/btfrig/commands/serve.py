@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     from btfrig.daemon.app import create_app
     from btfrig.daemon.auth import load_or_create_token
     from btfrig.daemon.service import Daemon
-    from btfrig.session import SessionOptions
+    from btfrig.session.engine import SessionOptions
 
     if not 0 < args.port < 65536:
         print(f"btfrig serve: error: --port must be 1..65535, got {args.port}", file=sys.stderr)

@@ -81,7 +81,7 @@ def _error(exc: Exception) -> int:
 
 
 def _options(args: argparse.Namespace, base: dict | None = None):
-    from btfrig.session import SessionOptions
+    from btfrig.session.engine import SessionOptions
 
     opts = SessionOptions()
     for key, value in (base or {}).items():
@@ -119,7 +119,8 @@ def _options(args: argparse.Namespace, base: dict | None = None):
 
 def run_new(args: argparse.Namespace) -> int:
     from btfrig.planning.plan_file import load_plan
-    from btfrig.session import Dataset, device_spec
+    from btfrig.session import Dataset
+    from btfrig.session.device import device_spec
 
     try:
         rig_file = args.rig or load_plan(args.plan).rig_path
@@ -133,7 +134,8 @@ def run_new(args: argparse.Namespace) -> int:
 
 
 def run_resume(args: argparse.Namespace) -> int:
-    from btfrig.session import Dataset, device_spec
+    from btfrig.session import Dataset
+    from btfrig.session.device import device_spec
 
     try:
         dataset = Dataset.open(args.dataset)
@@ -155,7 +157,9 @@ def run_resume(args: argparse.Namespace) -> int:
 
 
 def _drive(dataset, spec: dict, options, args: argparse.Namespace) -> int:
-    from btfrig.session import RunEngine, WatchedFolder, open_device
+    from btfrig.session import WatchedFolder
+    from btfrig.session.device import open_device
+    from btfrig.session.engine import RunEngine
 
     device = open_device(dataset, spec, sim_args=args.sim_option)
     try:
@@ -172,10 +176,13 @@ def _supervise(engine, *, no_progress: bool) -> int:
 
     def on_sigint(signum, frame) -> None:
         interrupts["n"] += 1
-        if interrupts["n"] == 1:
-            engine.pause("Ctrl-C")
-        else:
-            engine.abort()
+        try:
+            if interrupts["n"] == 1:
+                engine.pause("Ctrl-C")
+            else:
+                engine.abort()
+        except BtfrigError as exc:  # refused by the engine's state (already pausing, stopping, ended)
+            print(f"btfrig session: {' '.join(str(exc).split())}", file=sys.stderr)
 
     previous = signal.signal(signal.SIGINT, on_sigint) if threading.current_thread() is threading.main_thread() else None
     progress = _Progress(engine, plain=no_progress or not sys.stderr.isatty())
@@ -198,7 +205,10 @@ def _supervise(engine, *, no_progress: bool) -> int:
                     else:
                         progress.say(f"  no operator at this terminal: stopping; continue with "
                                      f"`btfrig session resume {engine.dataset.root}`")
-                        engine.suspend()
+                        try:
+                            engine.suspend()
+                        except BtfrigError:
+                            pass  # it ended meanwhile, or is already stopping: the loop sees it
                 elif engine.state == "running" and prompted:
                     prompted = False
                     interrupts["n"] = 0
@@ -289,22 +299,25 @@ class _Progress:
 
 
 def run_status(args: argparse.Namespace) -> int:
-    from btfrig.session import Dataset, write_manifest
+    from btfrig.session import Dataset, replay, write_manifest
 
     try:
         dataset = Dataset.open(args.dataset)
         rig, plan = dataset.load()
-        manifest = write_manifest(dataset, rig, plan, dataset.records())
+        records = dataset.records()
+        manifest = write_manifest(dataset, rig, plan, records)
+        counts = dataset.summary(replay(records))  # the one replay (btfrig.session.replay)
     except BtfrigError as exc:
         return _error(exc)
     summary = {
         "dataset": str(dataset.root),
-        "status": manifest["status"],
-        "captures_stored": manifest["captures_stored"],
-        "captures_total": len(manifest["captures"]),
-        "darks_stored": sum(1 for d in manifest["darks"] if d["status"] == "stored"),
-        "darks_total": len(manifest["darks"]),
-        "runs": manifest["runs"],
+        "status": counts.status,
+        "captures_stored": counts.captures_done,
+        "captures_total": counts.captures_total,
+        "darks_stored": counts.darks_done,
+        "darks_total": counts.darks_total,
+        "to_retake": counts.to_retake,
+        "runs": counts.runs,
         "device": manifest["device"],
         "last_fault": manifest["last_fault"],
     }
@@ -313,6 +326,8 @@ def run_status(args: argparse.Namespace) -> int:
         return 0
     print(f"{summary['dataset']}: {summary['status']}, {summary['captures_stored']} of {summary['captures_total']} "
           f"captures and {summary['darks_stored']} of {summary['darks_total']} darks stored, {summary['runs']} run(s)")
+    if summary["to_retake"]:
+        print(f"to retake: {len(summary['to_retake'])} shots (stored, then found in doubt)")
     fault = summary["last_fault"]
     if fault and summary["status"] != "complete":
         print(f"last fault: {fault.get('message')}\n  what to do: {fault.get('todo')}")

@@ -19,7 +19,9 @@ from pathlib import Path
 
 from btfrig.errors import BtfrigError
 from btfrig.rig import Rig, load_rig
-from btfrig.session import (Dataset, RunEngine, SessionOptions, WatchedFolder, device_spec, read_journal)
+from btfrig.session import Dataset, WatchedFolder, read_journal
+from btfrig.session.device import device_spec
+from btfrig.session.engine import RunEngine, SessionOptions
 from btfrig.session.device import PortDevice, SimDevice
 
 from .calibrations import Calibrations

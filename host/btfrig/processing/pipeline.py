@@ -32,6 +32,9 @@ import numpy as np
 import btfrig
 from btfrig.errors import BtfrigError
 from btfrig.planning.kinematics import direction, sample_rotation
+from btfrig.session.dataset import Dataset
+from btfrig.session.journal import Journal, read_journal
+from btfrig.session.replay import replay
 
 from .calibration import Calibration, load_calibration
 from .cluster import DaskCluster, LocalPool, scheduler_address
@@ -97,20 +100,15 @@ def run_job(job: Job, context: Context | None = None):
 
 
 def _session(root: Path):
-    from btfrig.session.dataset import Dataset, SessionState
-
     ds = Dataset.open(root)
     rig, plan = ds.load()
-    records = ds.records()
+    state = replay(ds.records())
     # Stopped: the last run's `stop` is the journal's last run record (a resumed run
     # after an earlier run's stop is still capturing).
-    runs = [r.get("type") for r in records if r.get("type") in ("start", "stop")]
-    return ds, rig, plan, SessionState.from_records(records), bool(runs) and runs[-1] == "stop"
+    return ds, rig, plan, state, state.stopped
 
 
 def _processing_state(root: Path) -> dict[int, dict]:
-    from btfrig.session.journal import read_journal
-
     path = root / PROCESSING_JOURNAL
     done: dict[int, dict] = {}
     if not path.exists():
@@ -354,8 +352,6 @@ def _run_jobs(executor, jobs, store, store_path, journal, cal, summary, progress
 
 
 def _open_journal(root: Path):
-    from btfrig.session.journal import Journal
-
     if not root.is_dir():
         raise ProcessingError(f"{root}: no such dataset folder")
     return Journal(root / PROCESSING_JOURNAL)

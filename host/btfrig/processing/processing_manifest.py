@@ -12,6 +12,7 @@ from typing import Iterator
 import btfrig
 from btfrig.atomic_file import write_atomic
 from btfrig.config_yaml import dump_json_yaml
+from btfrig.session.journal import read_journal
 
 from .store import STORE_NAME
 
@@ -37,7 +38,6 @@ def _file_hashes(root: Path, done: dict[int, dict]) -> dict[str, str]:
     """SHA-256 of every file: frames as the session journalled them when it stored them
     (re-reading 6561 RAW files per run would dominate), chunks as processing wrote them,
     everything else read now."""
-    from btfrig.session.journal import read_journal
     from .store import chunk_path
 
     known: dict[str, str] = {}

@@ -1,8 +1,13 @@
 """Capture sessions: the run engine, its journal, the dataset it writes.
 
-Public API (what `btfrig session` and the daemon use)::
+This package's top holds only the session as data (the dataset, its journal, the one
+replay of it, the manifest, the faults and events): importing it, or any of those,
+never loads the engine, the link or a device, so processing and the daemon's readers
+stay off the rig. The engine and the devices are imported by name::
 
-    from btfrig.session import Dataset, RunEngine, SessionOptions, WatchedFolder, open_device
+    from btfrig.session import Dataset, WatchedFolder
+    from btfrig.session.device import device_spec, open_device
+    from btfrig.session.engine import RunEngine, SessionOptions
 
     ds = Dataset.create("DATASET", plan_file="plan.yaml", rig_file="rig.yaml")   # new
     ds = Dataset.open("DATASET")                                                 # resume
@@ -16,36 +21,31 @@ Public API (what `btfrig session` and the daemon use)::
     engine.wait()                                       # -> "complete" | "aborted" | "failed"
     device.close()
 
-`RunEngine.state` is one of ready, running, pausing, paused, complete, aborted, failed.
+`RunEngine.state` is one of ready, running, pausing, paused, complete, suspended, aborted,
+failed; the commands allowed in each are the table of btfrig.session.states (a command
+it does not allow raises `CommandRefused` and changes nothing).
 A fault pauses the engine (``status()["fault"]`` says what happened and what to do);
 `resume()` continues in the same process, and `btfrig session resume DATASET` (a new
 `RunEngine` on `Dataset.open`) continues after the process is gone. Events: see
 btfrig.session.events; faults: btfrig.session.faults; the dataset's layout:
-btfrig.session.dataset; the manifest: btfrig.session.manifest.
+btfrig.session.dataset; what the journal says: btfrig.session.replay; the manifest:
+btfrig.session.manifest.
 """
 
 from __future__ import annotations
 
-from .dataset import DATASET_FORMAT, Dataset, DatasetError, SessionState, Shot, plan_shots
-from .device import DeviceError, PortDevice, SimDevice, device_spec
-from .engine import STATES, RunEngine, SessionOptions
+from .dataset import DATASET_FORMAT, Dataset, DatasetError, Shot, plan_shots
 from .events import EventBus, make_event
-from .faults import Fault, SessionFault
+from .faults import CommandRefused, Fault, SessionFault
 from .frames import FrameCheck, FrameSource, GPhoto2Source, WatchedFolder, check_frame
 from .journal import Journal, JournalError, read_journal
 from .manifest import build_manifest, write_manifest
-
-
-def open_device(dataset: Dataset, spec: dict, *, sim_args: list[str] | None = None) -> "PortDevice | SimDevice":
-    """The device of `spec` (see `device_spec`); a simulator writes frames into dataset/incoming."""
-    if spec["kind"] == "sim":
-        return SimDevice(spec, rig_file=dataset.rig_path, frames_dir=dataset.incoming, extra_args=sim_args)
-    return PortDevice(spec)
-
+from .replay import SessionState, Summary, replay, summarize
+from .states import STATES
 
 __all__ = [
-    "DATASET_FORMAT", "Dataset", "DatasetError", "DeviceError", "EventBus", "Fault", "FrameCheck", "FrameSource",
-    "GPhoto2Source", "Journal", "JournalError", "PortDevice", "RunEngine", "STATES", "SessionFault",
-    "SessionOptions", "SessionState", "Shot", "SimDevice", "WatchedFolder", "build_manifest", "check_frame",
-    "device_spec", "make_event", "open_device", "plan_shots", "read_journal", "write_manifest",
+    "CommandRefused", "DATASET_FORMAT", "Dataset", "DatasetError", "EventBus", "Fault", "FrameCheck", "FrameSource",
+    "GPhoto2Source", "Journal", "JournalError", "STATES", "SessionFault", "SessionState", "Shot", "Summary",
+    "WatchedFolder", "build_manifest", "check_frame", "make_event", "plan_shots", "read_journal", "replay",
+    "summarize", "write_manifest",
 ]

@@ -13,8 +13,9 @@ Layout (docs/sessions.md):
       rejected/       files that were not a good frame of their capture (kept, never deleted)
 
 A *shot* is one photograph the session must end up with: the start darks, every
-capture of the plan, the end darks. `SessionState.from_records` replays the journal into
-what is stored, what is pending and where the joints are known to stand.
+capture of the plan, the end darks. `Dataset.state()` is the journal replayed
+(btfrig.session.replay): what is stored, what is pending and to retake, where the
+joints are known to stand; `Dataset.summary()` its counts.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from btfrig.atomic_file import write_atomic
@@ -31,12 +32,9 @@ from btfrig.planning.plan_file import Plan, load_plan
 from btfrig.rig import Rig, load_rig
 
 from .journal import Journal, read_journal
+from .replay import OWED_REASONS, SessionState, Summary, replay, summarize  # noqa: F401 (the dataset's state)
 
 DATASET_FORMAT = "btfrig-dataset/1"
-# Files set aside that were frames of shots the journal had fired: they pay off the
-# camera ledger (`SessionState.frames_owed`). Others ("unexpected", "stale",
-# "ambiguous") do not: ambiguous ones are paid off by their shots' `frame_missing`.
-OWED_REASONS = ("leftover", "unjournaled")
 
 
 class DatasetError(BtfrigError):
@@ -64,103 +62,6 @@ def plan_shots(plan: Plan, *, darks: int) -> list[Shot]:
     last = plan.captures[-1].steps if plan.captures else plan.start_steps
     shots += [Shot(f"dark:end:{k}", "dark", None, dict(last), False, f"darks/end-{k}") for k in range(darks)]
     return shots
-
-
-@dataclass
-class SessionState:
-    """What the journal says (see `from_records`)."""
-
-    stored: dict[str, dict] = field(default_factory=dict)  # shot key -> its frame_stored event
-    attempts: dict[str, int] = field(default_factory=dict)  # failed shots since the last stored frame
-    pose: dict[str, int] | None = None  # last verified counts by joint id (None: unknown)
-    moving: dict | None = None  # the move event of a move not yet verified
-    board_fault_while_moving: bool = False  # the runner saw the board stop during that move
-    turntable_zeroed: bool = False  # S3's zero was set in this session (G28 Z P)
-    capture_high_water: float | None = None  # latest camera capture time stored or rejected
-    # The camera ledger (docs/sessions.md, "Which frame is whose"): frames the camera may
-    # still deliver for shutters that fired, over every run of the session, and whether a
-    # shutter may have fired that the journal never heard (`shoot` without `shutter`).
-    frames_owed: int = 0
-    maybe_fired: bool = False
-    complete: bool = False
-    last_fault: dict | None = None
-    runs: int = 0
-    device: dict | None = None
-    darks: int = 0
-    options: dict = field(default_factory=dict)
-    next_seq: int = 0
-
-    @classmethod
-    def from_records(cls, records: list[dict]) -> "SessionState":
-        s = cls()
-        for r in records:
-            s.apply(r)
-        return s
-
-    def apply(self, r: dict) -> None:
-        """One more journal record."""
-        kind = r.get("type")
-        self.next_seq = max(self.next_seq, int(r.get("seq", -1)) + 1)
-        if kind == "start":
-            self.runs += 1
-            self.device = r.get("device") or self.device
-            self.darks = int(r.get("darks", self.darks))
-            self.options = dict(r.get("options") or self.options)
-            self.complete = False
-        elif kind in ("homed", "at_pose", "turntable_set"):
-            if r.get("counts"):
-                self.pose = dict(r["counts"])
-            if kind in ("homed", "turntable_set"):
-                self.turntable_zeroed = True
-            self.moving, self.board_fault_while_moving = None, False
-        elif kind == "move":
-            self.moving, self.board_fault_while_moving = dict(r), False
-        elif kind == "move_sent":
-            if self.moving is not None:
-                self.moving["sent"] = True
-        elif kind == "fault":
-            self.last_fault = r
-            if r.get("code") in ("board_reset", "board_lost") and self.moving is not None:
-                self.board_fault_while_moving = True
-            if r.get("code") not in ("board_reset", "board_lost"):
-                self.maybe_fired = False  # a refusal: the shutter did not fire
-        elif kind == "shoot":
-            self.maybe_fired = True
-        elif kind == "shutter":
-            self.maybe_fired = False
-            self.frames_owed += max(1, int(r.get("fired", 1)))  # the firmware's count since the last
-        elif kind == "frame_stored":
-            self.stored[r["shot"]] = r
-            self.attempts.pop(r["shot"], None)
-            self._high(r.get("capture_ts"))
-            self._delivered()
-        elif kind in ("frame_missing", "frame_corrupt"):
-            self.attempts[r["shot"]] = self.attempts.get(r["shot"], 0) + 1
-            self._high(r.get("capture_ts"))
-            self._delivered()  # corrupt: it came; missing: the runner waited until the camera was quiet
-        elif kind == "frame_rejected":
-            self._high(r.get("capture_ts"))
-            if r.get("reason") in OWED_REASONS:
-                self._delivered()
-        elif kind == "camera_quiet":  # nothing more can come: what is still owed never will
-            self.frames_owed, self.maybe_fired = 0, False
-        elif kind == "camera_clock":  # the camera's clock went back: follow it
-            self.capture_high_water = r.get("capture_ts")
-        elif kind == "invalidated":
-            for key in r.get("shots", []):
-                self.stored.pop(key, None)
-        elif kind == "stop":
-            self.complete = r.get("exit_status") == "complete"
-
-    def _delivered(self) -> None:
-        if self.frames_owed > 0:
-            self.frames_owed -= 1
-        elif self.maybe_fired:
-            self.maybe_fired = False  # it had fired: this was its frame
-
-    def _high(self, ts: float | None) -> None:
-        if ts is not None and (self.capture_high_water is None or ts > self.capture_high_water):
-            self.capture_high_water = ts
 
 
 class Dataset:
@@ -222,7 +123,15 @@ class Dataset:
         return read_journal(self.journal_path).records
 
     def state(self) -> SessionState:
-        return SessionState.from_records(self.records())
+        """The journal replayed (btfrig.session.replay.replay)."""
+        return replay(self.records())
+
+    def summary(self, state: SessionState | None = None) -> Summary:
+        """The counts every reader shows (btfrig.session.replay.summarize) over this
+        session's shots; `state` if given, else the journal's."""
+        state = state if state is not None else self.state()
+        _, plan = self.load()
+        return summarize(state, [shot.key for shot in plan_shots(plan, darks=state.darks)])
 
     def open_journal(self) -> Journal:
         return Journal(self.journal_path)

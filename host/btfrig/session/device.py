@@ -144,3 +144,11 @@ class SimDevice:
             except subprocess.TimeoutExpired:
                 self._proc.kill()
                 self._proc.wait()
+
+
+def open_device(dataset, spec: dict, *, sim_args: list[str] | None = None) -> "PortDevice | SimDevice":
+    """The device of `spec` (see `device_spec`); a simulator writes frames into the
+    dataset's incoming/ folder (`dataset`: a btfrig.session.dataset.Dataset)."""
+    if spec["kind"] == "sim":
+        return SimDevice(spec, rig_file=dataset.rig_path, frames_dir=dataset.incoming, extra_args=sim_args)
+    return PortDevice(spec)

@@ -46,7 +46,7 @@ from btfrig.link.riglink import RigLink
 from btfrig.planning import joint_steps
 from btfrig.planning.capture_time import ShutterTiming
 
-from .dataset import Dataset, SessionState, Shot, plan_shots
+from .dataset import Dataset, Shot, plan_shots
 from .disk_reserve import DiskReserve, is_disk_full
 from .events import EventBus, Subscriber, make_event
 from .faults import CommandRefused, Fault, SessionAborted, SessionFault
@@ -54,8 +54,9 @@ from .frames import FrameCheck, FrameSource, check_frame
 from .journal import JournalError, JournalFull
 from .manifest import write_manifest
 from .processing_hook import ProcessingHook
+from .replay import replay
+from .states import ENDED, STATES, check_move, next_state
 
-STATES = ("ready", "running", "pausing", "paused", "complete", "suspended", "aborted", "failed")
 
 # The dwell the runner sends while it waits long for the camera (see _ping_while_waiting).
 WAIT_DWELL_MS = 250
@@ -118,7 +119,7 @@ class RunEngine:
         self.options = options or SessionOptions()
         records = dataset.records() if dataset.journal_path.exists() else []
         self._records = records
-        self._state = SessionState.from_records(records)
+        self._state = replay(records)  # the one replay (btfrig.session.replay); kept up by _emit
         if records:
             self.options.darks = self._state.darks
         self.shots = plan_shots(self.plan, darks=self.options.darks)
@@ -177,6 +178,10 @@ class RunEngine:
 
     def start(self) -> threading.Thread:
         """Runs the engine in a new thread; returns the thread."""
+        with self._lock:
+            next_state(self._run_state, "start", stopping=self._abort)
+            if self._thread is not None:
+                raise CommandRefused("cannot start: it has started")
         self._thread = threading.Thread(target=self.run, name="btfrig-session", daemon=True)
         self._thread.start()
         return self._thread
@@ -192,17 +197,19 @@ class RunEngine:
         return self._run_state
 
     def pause(self, reason: str = "operator") -> None:
-        """Asks the engine to pause after the shot under way (and its frame) is done."""
+        """Asks the engine to pause after the shot under way (and its frame) is done.
+        Refused (CommandRefused, nothing changes) unless it is ready or running
+        (btfrig.session.states)."""
         with self._lock:
-            if self._run_state in ("running", "ready"):
-                self._pause_reason = reason
-                self._set_state("pausing")
-            self._wake.notify_all()
+            new = next_state(self._run_state, "pause", stopping=self._abort)
+            self._pause_reason = reason
+            self._set_state(new)
 
     def resume(self, **overrides: object) -> None:
         """Continues a paused engine. Overrides: turntable_deg (where the operator set the
         turntable), or any SessionOptions field."""
         with self._lock:
+            new = next_state(self._run_state, "resume", stopping=self._abort)
             if self._run_state == "paused" and self._fault is not None and self._fault.code == "disk_full" \
                     and not self._reserve.ensure():
                 # Nothing could be journalled: refuse here, and the run stays paused as it was.
@@ -211,9 +218,7 @@ class RunEngine:
                                      f"({free / 2**20:.1f} MiB free); free space first")
             self._resume_overrides = dict(overrides)
             self._pause_reason = None
-            if self._run_state in ("paused", "pausing"):
-                self._set_state("running")
-            self._wake.notify_all()
+            self._set_state(new)
 
     def abort(self) -> None:
         """Ends the session as soon as the command under way has ended (exit status
@@ -226,6 +231,7 @@ class RunEngine:
 
     def _stop_with(self, status: str) -> None:
         with self._lock:
+            next_state(self._run_state, "abort" if status == "aborted" else "suspend", stopping=self._abort)
             self._abort = True
             self._abort_status = status
             self._wake.notify_all()
@@ -263,7 +269,9 @@ class RunEngine:
         try:
             self._journal = self.dataset.open_journal()
         except JournalError as exc:
-            self._end_reason, self._run_state = str(exc), "failed"
+            self._end_reason = str(exc)
+            with self._lock:
+                self._set_state("failed")
             self.frames.close()
             return self._run_state
         if not self._reserve.ensure():
@@ -1103,9 +1111,9 @@ class RunEngine:
         self._manifest_at = done + max(self.options.manifest_every_s, (done - now) / MANIFEST_COST_SHARE)
 
     def _set_state(self, new: str) -> None:
-        if new != self._run_state:
-            self._run_state = new
-            self._wake.notify_all()
+        check_move(self._run_state, new)
+        self._run_state = new
+        self._wake.notify_all()
 
     def _dataset_id(self) -> str:
         for r in self._records:
@@ -1137,6 +1145,5 @@ class RunEngine:
         finally:
             # The final state shows only once the journal and the manifest say so.
             with self._lock:
-                self._run_state = exit_status if exit_status in STATES else "failed"
-                self._wake.notify_all()
+                self._set_state(exit_status if exit_status in ENDED else "failed")
             self._journal.close()
