@@ -69,3 +69,19 @@ def test_the_session_homes_lights_and_ends_dark(rig, plan) -> None:
     assert "M203 X40 Y40 Z60 A15" in setup and "M201 X80 Y80 Z120 A30" in setup
     assert "M355 S1" in lines[:len(setup) + 6] and lines[-1] == "M355 S0"
     assert sum(1 for ln in lines if ln.startswith("M240")) == 121
+
+
+def test_one_rule_reads_a_move_back_into_steps_as_the_firmware_rounds_it(rig) -> None:
+    from btfrig.link.plan_gcode import g1_steps
+    from btfrig.link.rigclient import RigClient
+
+    targets = {"S1": -4321, "S2": 777, "S3": 123457, "S4": -2}
+    line = "G1 " + " ".join(rig.joints[j].gcode_axis + degrees_for_steps(s, rig.joints[j].steps_per_degree)
+                            for j, s in targets.items())
+    assert g1_steps(rig, line, {}) == targets
+    # A line naming some joints leaves the others where they are; the rig client reads
+    # moves with the same rule (its steps_of_move is this function).
+    s3 = rig.joints["S3"]
+    part = f"G1 {s3.gcode_axis}{degrees_for_steps(-5, s3.steps_per_degree)}"
+    assert g1_steps(rig, part, targets) == {**targets, "S3": -5}
+    assert RigClient(None, rig).steps_of_move(part, targets) == g1_steps(rig, part, targets)  # no I/O here

@@ -354,14 +354,16 @@ def test_a_camera_whose_buffer_is_smaller_than_the_rig_file_says_pauses_with_the
                                                                                        tmp_path: Path) -> None:
     from tests.sessionrun import rig_variant
 
-    s = session(frame_timeout_s=8)
-    # The rig file says 15 frames; this camera holds one, and its card is slow, so the
-    # runner's next shots come while the buffer is full and the camera ignores them.
-    small = rig_variant(s.rig_path, tmp_path, "one-frame-buffer", buffer_frames=1, write_s=6.0)
+    s = session(frame_timeout_s=30)
+    # The rig file says 15 frames; this camera holds one, and its card takes 300 s of
+    # simulated time a frame (6 s of wall time at the twin's idle speed 50, however
+    # loaded the machine), so the runner's next shots come while the buffer is full
+    # and the camera ignores them.
+    small = rig_variant(s.rig_path, tmp_path, "one-frame-buffer", buffer_frames=1, write_s=300.0)
     s.rig.stop()
     s.rig = TetheredTwin(small, s.rig.folder)
     s.engine.start()
-    assert s.wait_state("paused") == "paused"
+    assert s.wait_state("paused", "complete", timeout_s=600) == "paused"
     fault = s.engine.status()["fault"]
     assert fault["code"] == "camera_skipped", fault
     assert "ignored a trigger" in fault["message"] and "camera.buffer_frames is 15" in fault["message"]
@@ -371,4 +373,6 @@ def test_a_camera_whose_buffer_is_smaller_than_the_rig_file_says_pauses_with_the
     # Nothing stored is another shot's frame: the doubtful ones were set aside.
     _stored_frames_show_their_own_shots(s, small_plan[1])
     assert any(e["type"] == "invalidated" and e["reason"] == "camera_skipped" for e in s.events)
-    finish(s, small_plan[1], buffer_frames=1)
+    s.engine.resume(buffer_frames=1)  # the technician sets the real buffer: each shot waits for its frame
+    assert s.wait_state("complete", "paused", timeout_s=900) == "complete", s.engine.status()["fault"]
+    check_complete_dataset(s.root, small_plan[1], darks=1)

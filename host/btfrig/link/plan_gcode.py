@@ -13,6 +13,7 @@ overshoots by the joint's backlash, rounded up to whole steps, then comes up.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -24,6 +25,7 @@ from btfrig.planning.plan_file import Plan
 from btfrig.rig import Rig
 
 MICRO = 1_000_000
+_MOVE_WORD = re.compile(r"([A-Z])(-?\d+(?:\.\d+)?)")
 
 
 class GcodeError(BtfrigError):
@@ -33,6 +35,20 @@ class GcodeError(BtfrigError):
 def firmware_steps(udeg: int, steps_per_degree: Fraction) -> int:
     """What the firmware makes of a micro-degree target (docs/firmware-protocol.md)."""
     return round_half_away(Fraction(udeg) * steps_per_degree / MICRO)
+
+
+def g1_steps(rig: Rig, line: str, current: dict[str, int]) -> dict[str, int]:
+    """The joint steps a `G0`/`G1` line asks for (absolute), as the firmware rounds
+    them; joints the line does not name keep their `current` steps. The one rule from
+    a move's text to steps, for every reader of the host's own G-code."""
+    target = dict(current)
+    by_letter = {joint.gcode_axis: jid for jid, joint in rig.joints.items()}
+    for letter, text in _MOVE_WORD.findall(line.split(None, 1)[1] if " " in line else ""):
+        joint_id = by_letter.get(letter)
+        if joint_id is not None:
+            udeg = int(Fraction(text) * MICRO)
+            target[joint_id] = firmware_steps(udeg, rig.joints[joint_id].steps_per_degree)
+    return target
 
 
 def degrees_for_steps(steps: int, steps_per_degree: Fraction, *, where: str = "") -> str:

@@ -16,17 +16,15 @@ from __future__ import annotations
 import re
 import time
 from dataclasses import dataclass, field
-from fractions import Fraction
 
 from btfrig.link.line_protocol import FirmwareError, LinkError, Reply, parse_counts
-from btfrig.link.plan_gcode import MICRO, GcodeError, check_rig_settings, degrees_for_steps, firmware_steps, rig_setup_gcode
+from btfrig.link.plan_gcode import GcodeError, check_rig_settings, degrees_for_steps, g1_steps, rig_setup_gcode
 from btfrig.link.riglink import RigLink
 from btfrig.planning.joint_steps import angle_to_steps
 from btfrig.rig import Rig
 
 _SHUTTER = re.compile(r"^echo:Shutter:(\d+)")
 _SETTING_CODES = ("M350", "M730", "M731", "M201", "M203", "M208", "M92")
-_WORD = re.compile(r"([A-Z])(-?\d+(?:\.\d+)?)")
 
 
 @dataclass
@@ -86,14 +84,7 @@ class RigClient:
 
     def steps_of_move(self, command: str, current: dict[str, int]) -> dict[str, int]:
         """The joint steps a `G0`/`G1` line asks for (absolute), as the firmware rounds them."""
-        target = dict(current)
-        for letter, text in _WORD.findall(command.split(None, 1)[1] if " " in command else ""):
-            joint_id = self._joint.get(letter)
-            if joint_id is None:
-                continue
-            udeg = int(Fraction(text) * MICRO)
-            target[joint_id] = firmware_steps(udeg, self.rig.joints[joint_id].steps_per_degree)
-        return target
+        return g1_steps(self.rig, command, current)
 
     def move_gcode(self, steps: dict[str, int]) -> str:
         return "G1 " + " ".join(

@@ -40,7 +40,8 @@ from typing import Callable
 
 import btfrig
 from btfrig.errors import BtfrigError
-from btfrig.link.plan_gcode import approach_moves, degrees_for_steps, rig_setup_gcode, shutter_lines, check_rig_settings
+from btfrig.link.plan_gcode import (approach_moves, check_rig_settings, degrees_for_steps, g1_steps, rig_setup_gcode,
+                                    shutter_lines)
 from btfrig.link.line_protocol import BoardReset, LinkError, Reply, joint_counts
 from btfrig.link.riglink import RigLink
 from btfrig.planning import joint_steps
@@ -48,12 +49,13 @@ from btfrig.planning.capture_time import ShutterTiming
 
 from .dataset import Dataset, Shot, plan_shots
 from .disk_reserve import DiskReserve, is_disk_full
-from .events import EventBus, Subscriber, make_event
+from .events import EventBus, Subscriber
 from .faults import CommandRefused, Fault, SessionAborted, SessionFault
 from .frames import FrameCheck, FrameSource, check_frame
-from .journal import JournalError, JournalFull
+from .journal import JournalError
 from .manifest import write_manifest
 from .processing_hook import ProcessingHook
+from .recorder import Recorder
 from .replay import replay
 from .states import ENDED, STATES, check_move, next_state
 
@@ -156,7 +158,7 @@ class RunEngine:
         self._shots_this_run = 0
         self._manifest_at = 0.0
         self._thread: threading.Thread | None = None
-        self._journal = None
+        self._recorder: Recorder | None = None  # the only writer of the journal, while the run lasts
         self._reserve = DiskReserve(dataset.root)  # room for the records that say the disk is full
         self._disk_full: str | None = None  # the first write that found no room, until it pauses the run
         self._end_reason: str | None = None
@@ -267,7 +269,7 @@ class RunEngine:
         t0, cpu0 = time.perf_counter(), time.process_time()
         exit_status, reason = "failed", None
         try:
-            self._journal = self.dataset.open_journal()
+            self._recorder = Recorder(self.dataset.open_journal(), self._records, self._state, self._reserve)
         except JournalError as exc:
             self._end_reason = str(exc)
             with self._lock:
@@ -606,12 +608,7 @@ class RunEngine:
         self._emit("at_pose", capture=shot.capture, shot=shot.key, counts=counts)
 
     def _targets_of(self, g1: str) -> dict[str, int]:
-        by_letter = {w[0]: w[1:] for w in g1.split()[1:]}
-        out = {}
-        for jid, joint in self.rig.joints.items():
-            udeg = Fraction(by_letter[joint.gcode_axis])
-            out[jid] = round(udeg * joint.steps_per_degree)
-        return out
+        return g1_steps(self.rig, g1, {})  # as the firmware rounds them (the link's one rule)
 
     def _light(self, on: bool) -> None:
         if getattr(self, "_light_on", None) is on:
@@ -936,13 +933,13 @@ class RunEngine:
                 worst = p
         if full is not None and waiting:
             raise SessionFault("disk_full", f"no frame for {waiting[0].shot.key}: {full}")
-        if missing and waiting and not arrived:
-            self._count_frames_against_shutters(waiting)
+        if missing and arrived < len(waiting):  # some never came (all late ones: a slow camera, no skip)
+            self._count_frames_against_shutters(len(waiting) - arrived)
         if worst is not None:
             raise SessionFault("frame_missing", f"{worst.shot.key}: no frame from the camera within "
                                                 f"{self.options.frame_timeout_s:g} s, {worst.attempt} shots in a row")
 
-    def _count_frames_against_shutters(self, waiting: list[_Pending]) -> None:
+    def _count_frames_against_shutters(self, never_came: int) -> None:
         """Fewer frames came than shutters fired since no frame was last owed: the camera
         ignored a trigger (its buffer was full, or it missed the IR frame). Frames are
         matched by order, so each frame stored for those shots may be a later shot's:
@@ -962,7 +959,7 @@ class RunEngine:
                            sha256=stored.get("sha256"))
         self._emit("invalidated", shots=suspect, reason="camera_skipped")
         self._chain = []
-        raise SessionFault("camera_skipped", f"the camera gave {len(keys) - len(waiting)} frames for {len(keys)} "
+        raise SessionFault("camera_skipped", f"the camera gave {len(keys) - never_came} frames for {len(keys)} "
                                              f"shutters ({keys[0]} to {keys[-1]}, up to {most} frames in flight; "
                                              f"the rig file's camera.buffer_frames is {self.buffer_frames}): it "
                                              f"ignored a trigger; {len(suspect)} stored frames may be other shots' "
@@ -1069,19 +1066,11 @@ class RunEngine:
     # ------------------------------------------------------------------ events and shutdown
     def _emit(self, kind: str, capture: int | None = None, **details: object) -> dict:
         with self._lock:
-            event = make_event(kind, capture, **details)
-            event["seq"] = self._state.next_seq
-            try:
-                self._journal.append(event)
-            except JournalFull as exc:
-                # The first write that finds the disk full: the reserve's room takes this
-                # record and the fault's; the run pauses before its next shot.
-                if not self._reserve.release():
-                    raise
-                self._disk_full = self._disk_full or str(exc)
-                self._journal.append(event)
-            self._records.append(event)
-            self._state.apply(event)
+            # The recorder writes it (fsynced) and applies it to the replay's state first.
+            # The first record that finds the disk full goes into the reserve's room, with
+            # the fault's after it: the run pauses before its next shot.
+            event = self._recorder.record(kind, capture, **details)
+            self._disk_full = self._disk_full or self._recorder.take_disk_full()
         self.bus.publish(event)
         if kind == "frame_stored" and self._processing is not None:
             self._processing.stored()
@@ -1146,4 +1135,4 @@ class RunEngine:
             # The final state shows only once the journal and the manifest say so.
             with self._lock:
                 self._set_state(exit_status if exit_status in ENDED else "failed")
-            self._journal.close()
+            self._recorder.close()
