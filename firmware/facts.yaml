@@ -13,10 +13,11 @@ firmware:
   step_tick_hz: 40000          # the step interrupt's highest rate (Timer1)
   min_step_rate: 100           # steps/s where a move starts and ends
   busy_interval_ms: 2000       # "echo:busy: processing" cadence while a command waits
+  line_end_timeout_ms: 500     # a line left unfinished this long (its end lost) is ended
   default_feed_deg_min: 6000   # F before the first G0/G1 F: 100 deg/s, the axis limits rule
   # M-codes answered while stopped (after an error or M112); everything else is refused.
   allowed_when_stopped: [105, 110, 114, 115, 119, 503, 999]
-  capabilities: [EEPROM, EMERGENCY_PARSER, IR_SHUTTER, LIGHT_GEAR, ENDSTOP_HOMING]
+  capabilities: [EEPROM, EMERGENCY_PARSER, IR_SHUTTER, LIGHT_GEAR, ENDSTOP_HOMING, LINE_CRC32]
 
 homing:
   back_off_deg: 2              # after the first touch, before the slow re-bump

@@ -31,10 +31,17 @@ EXPECTED = {
              "    Error:Printer stopped due to errors. Fix the error and use M999 to restart."],
     "uart_faults": ["    Error:checksum mismatch, Last Line: 2", "    Resend: 3"],
     # Damaged lines are refused and resent, duplicates answered and not rerun, the move
-    # before an "M410" look-alike not stopped, lines in flight behind a damaged one kept.
+    # before an "M410" look-alike not stopped, lines in flight behind a damaged one answered.
     "noisy_link": ["    ok duplicate N1", "    Error:No Checksum with line number, Last Line: 3",
                    "    X:10.0125 Y:0.0000 Z:0.0000 A:0.0000 Count X:89 Y:0 Z:0 A:0",
                    "    ok duplicate N13", "    X:14.9625 Y:0.0000 Z:0.0000 A:0.0000 Count X:133 Y:0 Z:0 A:0"],
+    # Lines that do not parse asked again, the CRC-32 catching a garble the XOR misses,
+    # M84's untrusted axes.
+    "garbled": ['    echo:Not understood, asking again: "G1 X1 A1!"', '    echo:Unknown command: "M9999"',
+                "    Error:checksum mismatch, Last Line: 6",
+                "    X:4.0500 Y:0.0000 Z:0.0000 A:11.0025 Count X:36 Y:0 Z:0 A:1304",
+                "    echo:Refused: Motor off: home X first",
+                "    echo:Motors off, home first: Y Z A"],
     "settings": ["    echo:M92 X8.888889 Y8.888889 Z8.888889 A118.518519", "    echo:Settings stored"],
 }
 

@@ -12,6 +12,7 @@ from printrun.printcore import printcore
 
 from btfrig_sim.simavr import SimavrRig
 from btfrig_sim.twin.rig import TwinRig
+from tests.thirdparty_noisy import relative_job, run_printcore
 
 JOB = ["G28 X", "G1 X10 Y5 A30 F3000", "M400", "M240 P10", "M114", "M355 S1", "M355 S0"]
 
@@ -69,3 +70,21 @@ def test_printcore_runs_the_same_job_on_the_firmware(firmware_elf: Path) -> None
     check(got)
     with TwinRig() as twin:
         assert run_job(twin.path) == got
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_printcore_through_a_noisy_line_finishes_where_its_job_ends_without_overflow(seed) -> None:
+    """A 300-line job of relative moves through the corrupting relay at 1 % (issue 17):
+    printcore sends a line on every Resend and every ok, so a firmware that answered
+    every line behind a damaged one with another Resend drove it past the receive ring
+    (16-37 overflows a run); a garble that no longer parses ran as a refusal, and the
+    move was lost; a lost line end, or a garbled byte quoted back, hung it. Now the job
+    ends where it should, with no overflow and no hang. (Dropped lines still hang
+    printcore, which has no reply timeout: the bench counts them, docs/benchmarks.md.)"""
+    job = relative_job(300)
+    with TwinRig() as twin:
+        run = run_printcore(twin, job, corrupt=0.01, drop=0.0, seed=seed, hang_s=30.0)
+    assert run.resend_requests > 10  # the line was noisy
+    assert not run.hang and run.finished
+    assert run.overflows == 0
+    assert run.right_position or run.undetectable, (run.final_steps, run.want_steps)

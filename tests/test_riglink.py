@@ -10,7 +10,8 @@ import tty
 
 import pytest
 
-from btfrig.link.line_protocol import FirmwareError, LinkError, LinkTimeout, joint_counts, numbered, parse_counts
+from btfrig.link.line_protocol import (FirmwareError, LinkError, LinkTimeout, checksum, joint_counts, numbered,
+                                       parse_counts)
 from btfrig.link.riglink import RigLink
 from btfrig_sim.ptywatch import OpenWatcher
 from btfrig_sim.simavr import SimavrRig
@@ -20,8 +21,9 @@ from btfrig_sim.twin.transport import TwinPort
 
 
 class ScriptedBoard:
-    """A peer on a real pty that prints the boot banner, answers M110, and then gives
-    each later line the reply the test scripted (None: stay silent)."""
+    """A peer on a real pty that prints the boot banner, answers M110 and M115 (a board
+    that offers no capabilities), and then gives each later line the reply the test
+    scripted (None: stay silent)."""
 
     def __init__(self, replies: list[str | None]) -> None:
         self.master, slave = os.openpty()
@@ -55,7 +57,7 @@ class ScriptedBoard:
                 if not line.strip():
                     continue
                 self.received.append(line.decode().strip("\r"))
-                if b"M110" in line:
+                if b"M110" in line or b"M115" in line:
                     os.write(self.master, b"ok\n")
                 elif self.replies:
                     reply = self.replies.pop(0)
@@ -75,7 +77,7 @@ def test_numbered_lines_carry_marlins_checksum() -> None:
 
 def test_connect_numbers_from_m110_and_collects_the_banner() -> None:
     board = ScriptedBoard(["X:0 Count X:5 Y:-2\nok\n"])
-    with RigLink(board.path) as link:
+    with RigLink(board.path, crc=False) as link:
         assert link.boot_lines == ["start", "echo:Power-up"]
         assert link.counts() == {"S1": 5, "S2": -2}
     assert board.received == ["N0 M110 N0*125", "N1 M114*38"]
@@ -84,7 +86,7 @@ def test_connect_numbers_from_m110_and_collects_the_banner() -> None:
 
 def test_busy_keepalives_keep_a_long_command_alive() -> None:
     board = ScriptedBoard(["echo:busy: processing\necho:busy: processing\nok\n"])
-    with RigLink(board.path, timeout_s=5) as link:
+    with RigLink(board.path, crc=False, timeout_s=5) as link:
         reply = link.send("G28")
     assert reply.busy == 2 and reply.lines == []
     board.close()
@@ -92,7 +94,7 @@ def test_busy_keepalives_keep_a_long_command_alive() -> None:
 
 def test_silence_raises_a_timeout_naming_command_line_and_port() -> None:
     board = ScriptedBoard([None])
-    with RigLink(board.path, timeout_s=1.0, resend_after_s=0.3) as link:
+    with RigLink(board.path, crc=False, timeout_s=1.0, resend_after_s=0.3) as link:
         with pytest.raises(LinkTimeout, match=rf"'M400' \(line 1\).*{board.path}"):
             link.send("M400")
     # Each silence resent the whole line (a lost line is not brought back by a newline).
@@ -102,7 +104,7 @@ def test_silence_raises_a_timeout_naming_command_line_and_port() -> None:
 
 def test_a_board_reset_mid_command_is_an_error_not_a_hang() -> None:
     board = ScriptedBoard(["start\n"])
-    with RigLink(board.path) as link:
+    with RigLink(board.path, crc=False) as link:
         with pytest.raises(LinkError, match=r"reset while running 'G1 X10' \(line 1\)"):
             link.send("G1 X10")
     board.close()
@@ -111,7 +113,7 @@ def test_a_board_reset_mid_command_is_an_error_not_a_hang() -> None:
 def test_resends_are_bounded() -> None:
     garbled = "Error:checksum mismatch, Last Line: 0\nResend: 1\nok\n"
     board = ScriptedBoard([garbled] * 10)
-    with RigLink(board.path, max_resends=3) as link:
+    with RigLink(board.path, crc=False, max_resends=3) as link:
         with pytest.raises(LinkError, match=r"line 1 \('M114'\) still garbled after 3 resends"):
             link.send("M114")
     assert board.received.count("N1 M114*38") == 4
@@ -134,32 +136,75 @@ def test_missing_port_is_named() -> None:
 
 
 def test_check_raises_firmware_errors_with_the_line() -> None:
-    link = RigLink(TwinPort(FirmwareTwin())).connect()
-    with pytest.raises(FirmwareError, match=r"line 1 \('G1 X500'\): echo:Refused: Out of travel: X 500 not in \[-80, 80\]"):
+    link = RigLink(TwinPort(FirmwareTwin())).connect()  # lines 0-2: M110, M115, M110 with a CRC
+    with pytest.raises(FirmwareError, match=r"line 3 \('G1 X500'\): echo:Refused: Out of travel: X 500 not in \[-80, 80\]"):
         link.send("G1 X500", check=True)
 
 
-class GarblesFirstShutter(TwinPort):
-    """Flips bit 1 of two bytes of the first M240 line: `M240 P0` arrives as `M260 P2`,
-    with its XOR checksum intact."""
+class Garbles(TwinPort):
+    """Turns `text` into `into` in the first `times` lines that carry it, checksum left
+    as it was: two flips of one bit (`M240 P0` -> `M260 P2`, bit 1 of two bytes) keep the
+    XOR, so only what the text says can give the damage away."""
 
-    garbled = False
+    def __init__(self, twin: FirmwareTwin, text: bytes, into: bytes, times: int = 1) -> None:
+        super().__init__(twin)
+        self.text, self.into, self.left = text, into, times
 
     def write(self, data: bytes) -> int:
-        if not self.garbled and b"M240 P0" in data:
-            self.garbled = True
-            data = data.replace(b"M240 P0", b"M260 P2")
+        if self.left and self.text in data:
+            self.left -= 1
+            data = data.replace(self.text, self.into)
         return super().write(data)
 
 
-def test_a_line_garbled_into_an_unknown_command_is_sent_again_and_runs_once() -> None:
-    port = GarblesFirstShutter(FirmwareTwin())
-    link = RigLink(port).connect()
-    before = int(link.send("M241", check=True).value("echo:Shutter:").split()[0])
-    reply = link.send("M240 P0", check=True)  # no FirmwareError: the copy sent again ran
-    assert port.garbled and link.stats["garbled"] == 1 and not reply.errors
-    after = int(link.send("M241", check=True).value("echo:Shutter:").split()[0])
-    assert after == before + 1  # one shot, not none and not two
+def shutters(link: RigLink) -> int:
+    return int(link.send("M241", check=True).value("echo:Shutter:").split()[0])
+
+
+def test_a_line_garbled_into_an_unknown_command_is_asked_for_again_by_the_firmware_and_runs_once() -> None:
+    port = Garbles(FirmwareTwin(), b"M240 P0", b"M260 P2")
+    link = RigLink(port, crc=False).connect()
+    before = shutters(link)
+    reply = link.send("M240 P0", check=True)  # no FirmwareError: the copy asked for ran
+    assert port.left == 0 and reply.resends == 1 and not reply.errors
+    assert shutters(link) == before + 1  # one shot, not none and not two
+
+
+@pytest.mark.parametrize("command, text, into", [
+    ("M240 P0", b"M240 P0", b"M260 P2"),                        # echo:Unknown command: "M260 P2"
+    ("G1 X0.5 A44.997188", b"A44.997188", b"A44.)97!88"),       # echo:Refused: Bad number for A
+    ("G1 X0.5 A20", b"X0.5 A20", b"x0.5 a20"),                  # echo:Refused: Bad word: "x0.5"
+])
+def test_a_refusal_quoting_other_bytes_than_sent_is_damage_in_transit_and_the_line_goes_again(
+        command, text, into) -> None:
+    """The same garble twice (so the firmware's second look refuses it, as the host's own
+    bytes): the host knows what it sent, so a refusal that quotes other bytes is damage
+    in transit, and the line goes again as a new line (counted in stats['garbled'])."""
+    assert checksum(text.decode()) == checksum(into.decode())  # the XOR cannot see it
+    port = Garbles(FirmwareTwin(), text, into, times=2)
+    link = RigLink(port, crc=False).connect()
+    before = shutters(link)
+    reply = link.send(command, check=True)
+    assert port.left == 0 and link.stats["garbled"] == 1 and not reply.errors
+    if command.startswith("M240"):
+        assert shutters(link) == before + 1
+    else:
+        link.send("M400")
+        assert link.counts()["S1"] == 4  # X0.5 is 4.44 steps: the move ran, once, as sent
+
+
+def test_with_the_crc_a_garble_that_still_parses_is_caught_before_it_moves() -> None:
+    """`X15 A25` arriving as `X11 A21` (two flips of bit 2) keeps the XOR and still
+    parses: with the XOR the wrong move runs; with the CRC-32 the host asks for at
+    connect, the firmware takes the line for damaged and the copy runs."""
+    for crc, x_steps in ((False, 98), (True, 133)):  # 11 or 15 degrees at 80/9 steps per degree
+        port = Garbles(FirmwareTwin(), b"X15 A25", b"X11 A21")
+        link = RigLink(port, crc=crc).connect()
+        assert link.crc is crc
+        link.send("G1 X15 A25", check=True)
+        link.send("M400")
+        assert port.left == 0
+        assert link.counts()["S1"] == x_steps
 
 
 def test_a_move_that_dies_on_an_end_stop_raises_on_the_wait() -> None:
@@ -258,7 +303,7 @@ def test_a_late_answer_to_an_older_copy_is_not_taken_for_this_line() -> None:
     take the first ok for n's. Now the stale answer is ignored and n gets its own reply."""
     stale = "Error:checksum mismatch, Last Line: 0\nResend: 1\nok\nX:0 Count X:7 Y:0\nok\n"
     board = ScriptedBoard(["ok\n", stale])
-    with RigLink(board.path) as link:
+    with RigLink(board.path, crc=False) as link:
         link.send("G1 X1")
         assert link.counts() == {"S1": 7, "S2": 0}
     assert board.received[-1] == "N2 M114*37"  # nothing resent from line 1
@@ -292,7 +337,7 @@ def test_copies_of_m110_sent_after_a_silence_do_not_shift_the_replies(side: str,
     M115's report). The copies are duplicates now, answered `ok duplicate N0`."""
     board = TwinRig() if side == "twin" else SimavrRig(request.getfixturevalue("firmware_elf"))
     with board:
-        link = RigLink(board.path, resend_after_s=0.2)
+        link = RigLink(board.path, crc=False, resend_after_s=0.2)
         link.trace = _FreezeAt(board, "> N0 M110 N0", 0.9)
         with link:
             assert link.stats["silence_resends"] >= 2  # the copies did go out
@@ -319,7 +364,7 @@ def test_a_g28_resent_while_it_runs_is_run_once_and_later_replies_stay_in_step(s
     with board:
         # Homing at the rig file's speeds takes ~16 simulated seconds; a loaded machine may
         # stretch the 2 s between busy keepalives far beyond the default quiet timeout.
-        link = RigLink(board.path, resend_after_s=0.2, timeout_s=120)
+        link = RigLink(board.path, crc=False, resend_after_s=0.2, timeout_s=120)
         link.trace = _FreezeAt(board, "< echo:Z has no endstop", 0.9)  # G28's first line: it is running
         with link:
             home = link.send("G28", check=True)

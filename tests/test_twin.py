@@ -20,7 +20,8 @@ def rig() -> tuple[FirmwareTwin, RigLink]:
 def test_boot_banner_and_line_numbers(rig) -> None:
     fw, link = rig
     assert link.boot_lines == ["start", "echo:External Reset", "echo:btfrig firmware 0.1.0; rig defaults azari2017"]
-    assert link.send("M114").line_number == 1
+    # Lines 0-2 went at connect: M110 N0, M115 (Cap:LINE_CRC32), M110 N2 with a CRC-32.
+    assert link.crc and link.send("M114").line_number == 3
 
 
 def test_a_move_lands_on_the_exact_step(rig) -> None:

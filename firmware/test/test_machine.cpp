@@ -70,20 +70,82 @@ TEST_CASE_FIXTURE(Booted, "line numbers, checksums and resends") {
     CHECK(fake::count(0) == 18);
 }
 
-TEST_CASE_FIXTURE(Booted, "a line error costs that line only: the lines received after it are kept") {
+TEST_CASE_FIXTURE(Booted, "a line error asks again once and empties the receive ring, as Marlin does") {
+    // Whole lines received behind a wrong one are dropped unanswered (the host resends
+    // from the Resend), so a host that sends a line on each Resend and each ok is not
+    // driven past the ring's size.
     CHECK(fake::run(numbered(5, "M114") + "M105\n" + numbered(1, "G1 X1")) ==
-          "Error:Line Number is not Last Line Number+1, Last Line: 0\nResend: 1\nok\n"
-          "ok T:0\nok\n");
+          "Error:Line Number is not Last Line Number+1, Last Line: 0\nResend: 1\nok\n");
+    CHECK(fake::count(0) == 0);
+    CHECK(fake::run(numbered(1, "G1 X1")) == "ok\n");
     CHECK(fake::count(0) == 9);
-    // A damaged line followed by good ones already in flight: each gets exactly one ok,
-    // the in-flight ones their own line error naming the same line to resend.
+    // While line 2 is asked for, valid lines numbered past it were sent before the host
+    // saw the Resend: answered, but not asked again (printcore sends a line on every
+    // Resend and every ok). A damaged copy is asked again (it may be line 2's).
     std::string bad = numbered(2, "G1 X2");
     bad[bad.size() - 3] ^= 1;  // a checksum digit
-    CHECK(fake::run(bad + numbered(3, "G1 X3") + numbered(2, "G1 X2") + numbered(3, "G1 X3")) ==
-          "Error:checksum mismatch, Last Line: 1\nResend: 2\nok\n"
-          "Error:Line Number is not Last Line Number+1, Last Line: 1\nResend: 2\nok\n"
-          "ok\nok\n");
+    CHECK(fake::run(bad) == "Error:checksum mismatch, Last Line: 1\nResend: 2\nok\n");
+    CHECK(fake::run(numbered(3, "G1 X3")) == "Error:Line Number is not Last Line Number+1, Last Line: 1\nok\n");
+    CHECK(fake::run(bad) == "Error:checksum mismatch, Last Line: 1\nResend: 2\nok\n");
+    CHECK(fake::run(numbered(2, "G1 X2") + numbered(3, "G1 X3")) == "ok\nok\n");
     CHECK(fake::count(0) == 27);
+    // Once line 2 is taken the rule is off: a wrong number is answered again.
+    CHECK(fake::run(numbered(9, "G1 X3")) ==
+          "Error:Line Number is not Last Line Number+1, Last Line: 3\nResend: 4\nok\n");
+}
+
+TEST_CASE_FIXTURE(Booted, "a checksum-valid line that does not parse is asked for once more") {
+    // What two flips of one bit (which keep the XOR) can make of a move: its checksum
+    // holds, its text does not parse. Most likely garbled in transit, so asked again.
+    CHECK(fake::run(numbered(1, "G1 X1 A1!")) ==
+          "echo:Not understood, asking again: \"G1 X1 A1!\"\nResend: 1\nok\n");
+    CHECK(fake::run(numbered(1, "G1 X1")) == "ok\n");
+    CHECK(fake::count(0) == 9);
+    // An unknown command and a stray word: asked again; the same bytes again are the
+    // host's own, and run (refused, as before).
+    CHECK(fake::run(numbered(2, "M9999")) == "echo:Not understood, asking again: \"M9999\"\nResend: 2\nok\n");
+    CHECK(fake::run(numbered(2, "M9999")) == "echo:Unknown command: \"M9999\"\nok\n");
+    CHECK(fake::run(numbered(3, "G1 x5")) == "echo:Not understood, asking again: \"G1 x5\"\nResend: 3\nok\n");
+    CHECK(fake::run(numbered(3, "G1 X2")) == "ok\n");
+    CHECK(fake::count(0) == 18);
+    // A copy of the line taken back is no duplicate: it runs.
+    CHECK(fake::run(numbered(4, "M104 S0")) == "echo:Not understood, asking again: \"M104 S0\"\nResend: 4\nok\n");
+    CHECK(fake::run(numbered(4, "M114")) ==
+          "X:2.0250 Y:0.0000 Z:0.0000 A:0.0000 Count X:18 Y:0 Z:0 A:0\nok\n");
+    // Plain lines (a person at a terminal) are refused at once, as before.
+    CHECK(fake::run("M9999\n") == "echo:Unknown command: \"M9999\"\nok\n");
+    // Every code the firmware has is understood on a numbered line.
+    int n = 5;
+    for (const char* code : {"G90", "G91", "G90", "G92", "M17", "M105", "M110 N5", "M114", "M115", "M119",
+                             "M201", "M203", "M208", "M211", "M241", "M350", "M355", "M400", "M501",
+                             "M503", "M730", "M731", "M92", "M999 S1", "G4 P0", "M108"}) {
+        if (strncmp(code, "M110", 4) == 0) n = 5;
+        const std::string out = fake::run(numbered(n++, code));
+        CHECK_MESSAGE(out.find("Not understood") == std::string::npos, code);
+        CHECK_MESSAGE(out.find("Unknown command") == std::string::npos, code);
+    }
+}
+
+TEST_CASE_FIXTURE(Booted, "an M110 that carries a CRC-32 switches the check of the lines after it") {
+    auto crc_line = [](int n, const std::string& cmd) {
+        const std::string body = "N" + std::to_string(n) + " " + cmd;
+        return body + "*" + std::to_string(line_crc32(body.data(), body.data() + body.size())) + "\n";
+    };
+    CHECK(line_crc32("123456789", "123456789" + 9) == 0xCBF43926UL);  // the standard check value
+    CHECK(fake::run(crc_line(0, "M110 N0")) == "ok\n");
+    CHECK(fake::run(crc_line(1, "G1 X1")) == "ok\n");
+    // The XOR is no longer enough (a garble that keeps the XOR is caught now).
+    CHECK(fake::run(numbered(2, "G1 X2")) == "Error:checksum mismatch, Last Line: 1\nResend: 2\nok\n");
+    std::string garbled = crc_line(2, "G1 X2");
+    garbled[garbled.find("X2") + 1] ^= 0x04;  // "X2" -> "X6"
+    CHECK(fake::run(garbled) == "Error:checksum mismatch, Last Line: 1\nResend: 2\nok\n");
+    CHECK(fake::run(crc_line(2, "G1 X2")) == "ok\n");
+    CHECK(fake::run(crc_line(2, "G1 X2")) == "ok duplicate N2\n");
+    CHECK(fake::count(0) == 18);
+    // An M110 with the XOR (a host that never asked, connecting later) goes back to it.
+    CHECK(fake::run("N0 M110 N0*125\n") == "ok\n");
+    CHECK(fake::run(numbered(1, "G1 X1")) == "ok\n");
+    CHECK(fake::count(0) == 9);
 }
 
 TEST_CASE_FIXTURE(Booted, "a malformed line number is refused with a resend, never run") {
@@ -329,7 +391,7 @@ TEST_CASE_FIXTURE(Booted, "M115 announces the capabilities hosts look for") {
     const std::string out = fake::run("M115\n");
     CHECK(out.find("FIRMWARE_NAME:btfrig") == 0);
     for (const char* cap : {"Cap:EEPROM:1", "Cap:EMERGENCY_PARSER:1", "Cap:IR_SHUTTER:1",
-                            "Cap:LIGHT_GEAR:1", "Cap:ENDSTOP_HOMING:1"})
+                            "Cap:LIGHT_GEAR:1", "Cap:ENDSTOP_HOMING:1", "Cap:LINE_CRC32:1"})
         CHECK(out.find(cap) != std::string::npos);
 }
 
@@ -342,6 +404,35 @@ TEST_CASE_FIXTURE(Booted, "M18 releases the motors and forgets homing") {
     CHECK((fake::enabled_mask() & 1) == 0);
     fake::run("M17\n");
     CHECK(fake::enabled_mask() == 0x0F);
+}
+
+TEST_CASE_FIXTURE(Booted, "after M84 the axes are untrusted: moves refused until homed, and reported") {
+    fake::set_switch(0, false, -5);
+    CHECK(fake::run("M84\n") == "ok\n");
+    CHECK(fake::run("G1 X5\n") == "echo:Refused: Motor off: home X first\nok\n");
+    CHECK(fake::run("G1 A20\n") == "echo:Refused: Motor off: home A first\nok\n");
+    const std::string m114 = fake::run("M114\n");
+    CHECK(m114.find("\necho:Motors off, home first: X Y Z A\nok\n") != std::string::npos);
+    CHECK(fake::run("M119\n").find("echo:Motors off, home first: X Y Z A\n") != std::string::npos);
+    fake::run("M17\n");  // holding torque again does not say where the arm is
+    CHECK(fake::run("G1 X5\n") == "echo:Refused: Motor off: home X first\nok\n");
+    fake::run("G28 X\n");
+    CHECK(fake::run("G1 X5\n") == "ok\n");
+    CHECK(fake::run("M114\n").find("home first: Y Z A\n") != std::string::npos);
+}
+
+TEST_CASE_FIXTURE(Booted, "M108 arriving during a dwell ends it; one read before the dwell does not") {
+    // Four dwells fill the queue, so the M108 behind them waits in the receive ring while
+    // the first runs: the interrupt spots it, the main loop verifies it and ends the dwell.
+    std::string out = fake::run("G4 P5000\nG4 P1\nG4 P1\nG4 P1\nM108\n");
+    CHECK(out == "ok\nok\nok\nok\nok\n");  // no busy keepalive: the 5 s dwell ended at once
+    out = fake::run("M108\nG4 P5000\n");
+    CHECK(out == "ok\necho:busy: processing\necho:busy: processing\nok\n");
+    // A damaged M108 line ends nothing.
+    std::string damaged = numbered(1, "M108");
+    damaged[damaged.size() - 2] ^= 1;
+    out = fake::run("G4 P5000\nG4 P1\nG4 P1\nG4 P1\n" + damaged);
+    CHECK(out.find("echo:busy: processing\necho:busy: processing\nok\n") == 0);
 }
 
 TEST_CASE_FIXTURE(Booted, "long waits say they are busy every 2 s") {

@@ -11,8 +11,10 @@ Script format: one command per line, sent as written (no line number). Directive
     ;@ badsum N<n> <command>       send it with a wrong checksum
     ;@ flip <i> N<n> <command>     send it with its correct checksum, then bit 0 of
                                    character i flipped (a bit damaged on the wire)
-    ;@ burst ... ;@ end            send the lines between as one write (several in
-                                   flight); replies are read until each has its ok
+    ;@ burst ... ;@ end [<oks>]    send the lines between as one write (several in
+                                   flight); replies are read until each has its ok (or
+                                   until <oks> oks, when some are dropped unanswered)
+    ;@ crc N<n> <command>          send N<n> <command>*<its CRC-32> (the stronger check)
     ;@ raw <text>                  send the text exactly (may omit the checksum)
     ;@ silent <text>               send the text exactly; it must get no reply at all
     ;@ fault <control command>     e.g. `fault endstop x_min closed`, `fault stall X 1`
@@ -36,6 +38,7 @@ from __future__ import annotations
 import os
 import select
 import time
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -173,6 +176,8 @@ class Runner:
         word, _, rest = text.partition(" ")
         if word == "numbered":
             self._exchange(_with_checksum(rest))
+        elif word == "crc":
+            self._exchange(f"{rest}*{zlib.crc32(rest.encode('ascii'))}")
         elif word == "badsum":
             self._exchange(_with_checksum(rest, wrong=True))
         elif word == "raw":
@@ -185,8 +190,10 @@ class Runner:
         elif word == "burst":
             self._burst = []
         elif word == "end":
+            # `;@ end <oks>` when lines of the burst are dropped unanswered (behind a line
+            # error): that many oks are read; else one per line.
             lines, self._burst = self._burst or [], None
-            self._exchange("\n".join(lines), oks=len(lines))
+            self._exchange("\n".join(lines), oks=int(rest) if rest else len(lines))
         elif word == "silent":
             self.port.write(rest + "\n")
             extra = []

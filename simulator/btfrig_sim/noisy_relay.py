@@ -41,6 +41,12 @@ class RelayStats:
     flipped_bytes: int = 0
     opens: int = 0
     damaged: list[tuple[str, str]] = field(default_factory=list)  # (sent, delivered or "")
+    # What the rig said about it (its lines pass unchanged): receive-ring overflows,
+    # resend requests, and the last line it printed.
+    overflows: int = 0
+    resend_requests: int = 0
+    rig_lines: int = 0
+    last_rig_line: str = ""
 
 
 class NoisyRelay:
@@ -67,6 +73,7 @@ class NoisyRelay:
         self._line = b""
         self._to_rig = b""
         self._to_host = b""
+        self._rig_line = b""
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="noisy-relay", daemon=True)
 
@@ -171,7 +178,20 @@ class NoisyRelay:
 
     def _from_rig(self) -> None:
         if self._rig is not None:
-            self._to_host += self._read(self._rig)
+            data = self._read(self._rig)
+            self._to_host += data
+            self._count_rig_lines(data)
+
+    def _count_rig_lines(self, data: bytes) -> None:
+        *lines, self._rig_line = (self._rig_line + data).split(b"\n")
+        for line in lines:
+            if b"Serial receive overflow" in line:
+                self.stats.overflows += 1
+            elif line.startswith(b"Resend:"):
+                self.stats.resend_requests += 1
+            self.stats.rig_lines += 1
+            if line.strip():
+                self.stats.last_rig_line = line.strip().decode("latin-1")
 
     def _write(self, fd: int | None, data: bytes) -> bytes:
         if fd is None or not data:

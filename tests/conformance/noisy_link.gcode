@@ -1,7 +1,7 @@
 ; A noisy link, with the rules of docs/firmware-protocol.md ("Line protocol"): damaged
 ; checksums, damaged and dropped line numbers, duplicates, bad framing, and several lines
-; in flight behind a damaged one. Every line gets exactly one ok, nothing damaged runs,
-; nothing runs twice, and the motors end where the good lines put them.
+; in flight behind a damaged one. Every line read gets exactly one ok, nothing damaged
+; runs, nothing runs twice, and the motors end where the good lines put them.
 ;@ timeout 20
 M110 N0
 ;@ numbered N1 G1 X1
@@ -34,7 +34,8 @@ M110 N0
 ;@ numbered N10 G1 X13
 ; an old number, not one of the last four lines: a line error, not a duplicate
 ;@ numbered N3 G1 X2
-; several lines in flight behind a damaged one: the rest are kept, and each is answered
+; several lines in flight behind a damaged one: the host sent them before it saw the
+; Resend, so each is answered with its line error but no second Resend
 ;@ burst
 ;@ badsum N11 G1 X14
 ;@ numbered N12 G1 X15

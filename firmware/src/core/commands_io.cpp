@@ -1,4 +1,6 @@
 // M240 (IR shutter), M241 (its timing table), M355 (light).
+// Host-command code, not time-critical: loop optimisations cost flash here (docs/firmware-protocol.md).
+#pragma GCC optimize("no-tree-loop-optimize")
 #include "hal.h"
 #include "machine.h"
 #include "print.h"

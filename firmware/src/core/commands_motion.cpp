@@ -1,4 +1,6 @@
 // G0/G1, G4, G90/G91, G92, M17/M18/M84, M114, M119, M400.
+// Host-command code, not time-critical: loop optimisations cost flash here (docs/firmware-protocol.md).
+#pragma GCC optimize("no-tree-loop-optimize")
 #include "hal.h"
 #include "machine.h"
 #include "print.h"
@@ -41,6 +43,13 @@ void move(const GcodeCommand& c) {
         target[i] = g.position_udeg[i];
         steps[i] = g.planned_steps[i];
         if (!c.has_value(letter)) continue;
+        if (g.motors_off >> i & 1) {
+            // Without holding torque the arm may have moved: its count means nothing.
+            print_refusal(FS("Motor off: home "));
+            print_char(letter);
+            print(FS(" first\n"));
+            return;
+        }
         target[i] = g.relative ? target[i] + c.micro(letter) : c.micro(letter);
         const AxisSettings& a = g.settings.axis[i];
         if (g.settings.soft_limits && (target[i] < a.soft_min_udeg || target[i] > a.soft_max_udeg))
@@ -95,6 +104,7 @@ void report_position() {
         print_int(counts[i]);
     }
     println();
+    report_motors_off();
 }
 
 void report_endstops() {
@@ -109,6 +119,7 @@ void report_endstops() {
             print((triggered >> (2 * axis + end)) & 1 ? FS("TRIGGERED\n") : FS("open\n"));
         }
     }
+    report_motors_off();
 }
 
 }  // namespace
@@ -119,7 +130,7 @@ bool run_motion(const GcodeCommand& c) {
         case 0: case 1: move(c); return true;
         case 4: {
             const int64_t ms = c.has_value('P') ? c.integer('P') : c.micro('S') / 1000;
-            if (ms > 0) wait_ms(static_cast<uint32_t>(ms));
+            if (ms > 0) dwell_ms(static_cast<uint32_t>(ms));
             return true;
         }
         case 28: run_homing(c); return true;
@@ -136,6 +147,7 @@ bool run_motion(const GcodeCommand& c) {
         const uint8_t mask = axis_mask(c);
         hal::steppers_enable(mask, false);
         g.homed &= static_cast<uint8_t>(~mask);
+        g.motors_off |= mask;
         return true;
     }
     case 114: report_position(); return true;

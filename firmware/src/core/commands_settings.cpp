@@ -1,4 +1,6 @@
 // M92, M350, M730, M731, M201, M203, M208, M211, M500-M503: the rig's numbers.
+// Host-command code, not time-critical: loop optimisations cost flash here (docs/firmware-protocol.md).
+#pragma GCC optimize("no-tree-loop-optimize")
 #include "hal.h"
 #include "machine.h"
 #include "print.h"

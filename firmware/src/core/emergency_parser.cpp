@@ -2,7 +2,7 @@
 
 EmergencyParser::Result EmergencyParser::finish() const {
     if (value_ == 112) return kKill;
-    if (value_ == 410) return kQuickStop;
+    if (value_ == 410 || value_ == 108) return kQuickStop;  // both act once verified
     return kNone;
 }
 

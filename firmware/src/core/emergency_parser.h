@@ -1,9 +1,9 @@
-// Spots M112 (kill) and M410 (quick stop) byte by byte as they arrive, so they work even
+// Spots M112 (kill), M410 (quick stop) and M108 (end a dwell) byte by byte as they arrive, so they work even
 // when the command queue is full (Marlin's EMERGENCY_PARSER has the same aim). Only a
 // line's first command word counts, after an optional line number: "M112", "N7 M112*cs".
 // Pure; the RX interrupt feeds it. The interrupt acts on kKill at once (a kill does not
-// wait for a checksum); kQuickStop only tells the main loop that an M410 line is
-// arriving: it acts once that line has verified (machine.cpp, verify_quick_stops).
+// wait for a checksum); kQuickStop only tells the main loop that an M410 or M108 line
+// is arriving: it acts once that line has verified (machine.cpp, verify_quick_stops).
 #pragma once
 #include <stdint.h>
 

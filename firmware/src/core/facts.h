@@ -5,7 +5,7 @@
 #include <stdint.h>
 
 #define BTFRIG_VERSION "0.1.0"
-#define BTFRIG_CAPABILITIES "Cap:EEPROM:1\nCap:EMERGENCY_PARSER:1\nCap:IR_SHUTTER:1\nCap:LIGHT_GEAR:1\nCap:ENDSTOP_HOMING:1\n"
+#define BTFRIG_CAPABILITIES "Cap:EEPROM:1\nCap:EMERGENCY_PARSER:1\nCap:IR_SHUTTER:1\nCap:LIGHT_GEAR:1\nCap:ENDSTOP_HOMING:1\nCap:LINE_CRC32:1\n"
 // The M-codes answered while stopped, as case labels of a switch on the code.
 #define BTFRIG_CASES_ALLOWED_WHEN_STOPPED case 105: case 110: case 114: case 115: case 119: case 503: case 999:
 
@@ -15,6 +15,7 @@ constexpr uint8_t kPlannerBlocks = 16;
 constexpr uint32_t kStepTickHz = 40000;
 constexpr float kMinStepRate = 100.0f;
 constexpr uint32_t kBusyIntervalMs = 2000;
+constexpr uint32_t kLineEndTimeoutMs = 500;
 constexpr int64_t kDefaultFeedUdegMin = 6000LL * 1000000;
 
 constexpr int64_t kHomingBackOffUdeg = 2000000;

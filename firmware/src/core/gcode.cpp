@@ -1,3 +1,5 @@
+// Host-command code, not time-critical: loop optimisations cost flash here (docs/firmware-protocol.md).
+#pragma GCC optimize("no-tree-loop-optimize")
 #include "gcode.h"
 
 static bool is_digit(char c) { return c >= '0' && c <= '9'; }

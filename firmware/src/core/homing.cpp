@@ -3,6 +3,8 @@
 // Per axis: a fast approach towards the home switch for at most 1.5 x the axis's soft
 // travel span, a 2 degree back-off, a slow re-bump at a quarter of the approach speed
 // (which is half the axis's M203 speed), then the axis takes its M731 coordinate.
+// Host-command code, not time-critical: loop optimisations cost flash here (docs/firmware-protocol.md).
+#pragma GCC optimize("no-tree-loop-optimize")
 #include "hal.h"
 #include "machine.h"
 #include "print.h"
@@ -52,6 +54,7 @@ HomeResult home_axis(uint8_t axis) {
     g.planned_steps[axis] = counts[axis];
     g.position_udeg[axis] = a.home_udeg;
     g.homed |= static_cast<uint8_t>(1 << axis);
+    g.motors_off &= static_cast<uint8_t>(~(1 << axis));
     return HomeResult::kHomed;
 }
 
@@ -63,6 +66,7 @@ void set_zero(uint8_t axis) {
     g.planned_steps[axis] = 0;
     g.position_udeg[axis] = 0;
     g.homed |= static_cast<uint8_t>(1 << axis);
+    g.motors_off &= static_cast<uint8_t>(~(1 << axis));
 }
 
 }  // namespace

@@ -16,6 +16,8 @@ public:
     bool feed(char c);
     char* line() { return buf_; }
     bool too_long() const { return too_long_done_; }
+    // Some bytes of a line have come and its end has not.
+    bool partial() const { return len_ || comment_ || too_long_; }
     void reset() { len_ = 0; comment_ = false; too_long_ = false; }
 
 private:
@@ -35,6 +37,9 @@ enum class LineStatus : uint8_t {
     kBadChecksum,      // Error:checksum mismatch, Last Line: n
     kNoChecksum,       // Error:No Checksum with line number, Last Line: n
     kNoLineNumber,     // Error:No Line Number with checksum, Last Line: n
+    kBeyondResend,     // a resend is asked for and this line's number is past it: the
+                       // host sent it before it saw the Resend. The line-number error,
+                       // and ok, without a second Resend
 };
 
 struct LineState {
@@ -47,6 +52,12 @@ struct LineState {
     // and checksum below): a copy of it that comes again is a duplicate, not run again.
     int32_t m110_n = 0;
     uint8_t m110_sum = 0;
+    // The check numbered lines carry: false the XOR (Marlin's), true a CRC-32. A numbered
+    // M110 may carry either, and its own check chooses the one for the lines after it.
+    bool crc = false;
+    // A Resend is asked for (set by the caller when it asks): until line last + 1 or an
+    // M110 is accepted, valid lines numbered past it are kBeyondResend.
+    bool resend_asked = false;
 };
 
 // Frames one line from LineReader (modified in place). On kCommand, *command points
@@ -56,8 +67,16 @@ struct LineState {
 // its number: last + 1 is accepted; one of the last four accepted lines, with the same
 // checksum, is kDuplicate; anything else, a malformed number included, kBadLineNumber.
 // A numbered M110 is accepted at any number, except a copy of the M110 accepted last
-// (same number and checksum, nothing accepted since): that is kDuplicate too.
+// (same number and checksum, nothing accepted since): that is kDuplicate too. The check
+// of other numbered lines is the one in force (state->crc); an M110 may carry either.
 LineStatus frame_line(char* line, bool too_long, LineState* state, const char** command);
 
 // XOR of the bytes in [begin, end): the checksum hosts append after '*'.
 uint8_t line_checksum(const char* begin, const char* end);
+// CRC-32 of the bytes in [begin, end) (IEEE 802.3, reflected, as zlib's crc32): the
+// stronger check a host asks for by sending its M110 with it (docs/firmware-protocol.md).
+uint32_t line_crc32(const char* begin, const char* end);
+
+// Takes back the numbered line frame_line() accepted last (it did not parse): the same
+// number is expected again, and a copy of it is no duplicate.
+void take_back(LineState* state);

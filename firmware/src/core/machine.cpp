@@ -1,3 +1,5 @@
+// Host-command code, not time-critical: loop optimisations cost flash here (docs/firmware-protocol.md).
+#pragma GCC optimize("no-tree-loop-optimize")
 #include "machine.h"
 
 #include <string.h>
@@ -65,6 +67,10 @@ bool is_code(const char* cmd, const char* code) {
 // the main loop takes one.
 uint8_t scanned_bytes = 0;
 bool scan_current = false;
+// An M108 line waiting in the receive ring has verified: the G4 dwell running, or the
+// next to start before that line is read, ends. Cleared whenever a line is taken (the
+// next scan of the ring says again whether one is there).
+bool dwell_cancelled = false;
 
 void verify_quick_stops() {
     if (scan_current && hal::serial_peek(scanned_bytes) < 0) return;
@@ -80,8 +86,9 @@ void verify_quick_stops() {
         }
         if (!r.feed(static_cast<char>(c))) continue;
         const char* cmd = nullptr;
-        const bool verified = frame_line(r.line(), r.too_long(), &s, &cmd) == LineStatus::kCommand &&
-                              is_code(cmd, "M410");
+        const bool framed = frame_line(r.line(), r.too_long(), &s, &cmd) == LineStatus::kCommand;
+        if (framed && is_code(cmd, "M108")) dwell_cancelled = true;  // Marlin's "break out of a wait"
+        const bool verified = framed && is_code(cmd, "M410");
         if (verified && !(stopped_ahead && static_cast<int16_t>(index - stopped_line) <= 0)) {
             quick_stop();
             stopped_line = index;
@@ -119,17 +126,46 @@ void idle() {
     hal::stepper_wake();
 }
 
-// A line error costs that line only: the receive ring is kept (Marlin flushes it, so
-// good lines already received were lost and had to be resent too, and a host keeping
-// more than one line in flight lost count of its oks), and the line gets its one ok.
-void reply_line_error(FlashStr what) {
+// A line error asks for the line again and drops the whole lines waiting in the receive
+// ring behind it (Marlin empties the ring): each would get its own error and Resend, and
+// a host that sends a line on every Resend and every ok (printcore) would be driven past
+// the ring's size. The line still arriving is kept: cut, its tail would be a fragment
+// with an error of its own. A host with one line in flight loses nothing; one with more
+// resends from the Resend.
+void discard_received() {
+    uint8_t whole = 0;
+    for (uint8_t i = 0; i != 0xFF; ++i) {
+        const int c = hal::serial_peek(i);
+        if (c < 0) break;
+        if (c == '\n' || c == '\r') whole = static_cast<uint8_t>(i + 1);
+    }
+    while (whole--) hal::serial_get();
+    scan_current = false;
+}
+
+void ask_again() {
+    discard_received();
+    lines.resend_asked = true;
+    print(FS("Resend: "));
+    print_int(static_cast<int64_t>(lines.last_n) + 1);
+    print(FS("\nok\n"));
+}
+
+// A line error; `ask`: with the Resend (and the ring's whole lines dropped). A line
+// numbered past a Resend still asked for was sent before the host saw it: answered, so
+// a host counting oks stays in step, but not asked again (the request stands, and a
+// second Resend would make printcore send two lines for one).
+void reply_line_error(FlashStr what, bool ask = true) {
     print(FS("Error:"));
     print(what);
     print(FS(", Last Line: "));
     print_int(lines.last_n);
-    print(FS("\nResend: "));
-    print_int(static_cast<int64_t>(lines.last_n) + 1);
-    print(FS("\nok\n"));
+    println();
+    if (ask) {
+        ask_again();
+    } else {
+        print(FS("ok\n"));
+    }
 }
 
 // What the receive interrupt's emergency parser made of this line: every byte passed
@@ -152,7 +188,33 @@ void enqueue(const char* cmd) {
 // A queued duplicate: kDuplicateMark, then the line's number as it was written.
 constexpr char kDuplicateMark = 1;
 
+// The codes this firmware has (execute() and its run_* groups, plus the ones take_line
+// answers itself): M codes as they are, G codes + 1000. Kept in step with them by the
+// native test and tests/test_twin_protocol.py (the twin's handlers).
+const uint16_t kKnownCodes[] FLASH_TABLE = {
+    1000, 1001, 1004, 1028, 1090, 1091, 1092, 17, 18, 84, 92, 105, 108, 110, 112, 114, 115, 119,
+    201, 203, 208, 211, 240, 241, 350, 355, 400, 410, 500, 501, 502, 503, 730, 731, 999};
+
+// Whether a command parses and names a code this firmware has.
+__attribute__((noinline)) bool understood(const char* cmd) {
+    if (!*cmd) return true;  // a numbered empty line
+    GcodeCommand c;
+    if (parse_gcode(cmd, &c).status != ParseStatus::kOk) return false;
+    if (c.code > 999) return false;
+    const uint16_t code = static_cast<uint16_t>(c.code + (c.letter == 'G' ? 1000 : 0));
+    for (uint8_t i = 0; i < sizeof(kKnownCodes) / sizeof(kKnownCodes[0]); ++i)
+        if (flash_word(&kKnownCodes[i]) == code) return true;
+    return false;
+}
+
+// The numbered line asked for again because it did not parse: its number and the CRC of
+// its command. The same bytes again are taken (and refused when they run): the host
+// really sent them.
+int32_t asked_n = 0;
+uint32_t asked_sum = 0;
+
 void take_line() {
+    dwell_cancelled = false;  // the scan in handle_events says again whether one waits
     handle_events();  // so an emergency's reply comes before this line's
     const uint8_t caught = caught_on_arrival(reader.line());
     if ((caught & EmergencyParser::kQuickStop) && m410_pending) --m410_pending;
@@ -166,7 +228,10 @@ void take_line() {
     }
     const bool stopped_early = stopped_ahead && to_stop == 0;  // that M410's own line
     if (stopped_early) stopped_ahead = false;
-    switch (frame_line(reader.line(), reader.too_long(), &lines, &cmd)) {
+    const char* first = reader.line();
+    while (*first == ' ' || *first == '\t') ++first;
+    const LineStatus status = frame_line(reader.line(), reader.too_long(), &lines, &cmd);
+    switch (status) {
     case LineStatus::kEmpty:
         return;
     case LineStatus::kTooLong:
@@ -175,14 +240,14 @@ void take_line() {
     case LineStatus::kDuplicate: {
         // Answered in its turn (after the lines queued before it), never run again.
         char mark[12] = {kDuplicateMark};
-        const char* p = reader.line();
-        while (*p == ' ' || *p == '\t') ++p;
+        const char* p = first;
         for (uint8_t i = 1; i < sizeof(mark) - 1 && (*++p == '-' || (*p >= '0' && *p <= '9')); ++i) mark[i] = *p;
         enqueue(mark);
         return;
     }
     case LineStatus::kBadLineNumber:
-        reply_line_error(FS("Line Number is not Last Line Number+1"));
+    case LineStatus::kBeyondResend:
+        reply_line_error(FS("Line Number is not Last Line Number+1"), status == LineStatus::kBadLineNumber);
         return;
     case LineStatus::kBadChecksum:
         reply_line_error(FS("checksum mismatch"));
@@ -207,6 +272,26 @@ void take_line() {
         if (!stopped_early) quick_stop();
         print(FS("ok\n"));
         return;
+    }
+    if (is_code(cmd, "M108")) {  // it ended the dwell it arrived during, if any
+        print(FS("ok\n"));
+        return;
+    }
+    if (*first == 'N' && !understood(cmd)) {
+        // Checksum-valid but not a command we know: most likely garbled in transit (the
+        // XOR misses two flips of one bit). Asked for once more; the same bytes again run
+        // (and are refused), other bytes are a new chance.
+        const uint32_t sum = line_crc32(cmd, cmd + strlen(cmd));
+        if (asked_n != lines.last_n || asked_sum != sum) {
+            asked_n = lines.last_n;
+            asked_sum = sum;
+            take_back(&lines);
+            print(FS("echo:Not understood, asking again: \""));
+            print_text(cmd, kMaxLine);
+            print(FS("\"\n"));
+            ask_again();
+            return;
+        }
     }
     enqueue(cmd);
 }
@@ -282,7 +367,7 @@ void execute(const char* cmd) {
                        (run_general(c) || run_motion(c) || run_settings(c) || run_io(c));
     if (!known) {
         print(FS("echo:Unknown command: \""));
-        print(cmd);
+        print_text(cmd, kMaxLine);
         print(FS("\"\n"));
     }
     print(FS("ok\n"));
@@ -320,6 +405,14 @@ bool wait_ms(uint32_t ms) {
     wait_start = hal::millis();
     wait_length = ms;
     return wait_for(wait_elapsed);
+}
+
+static bool dwell_over() { return wait_elapsed() || dwell_cancelled; }
+
+bool dwell_ms(uint32_t ms) {
+    wait_start = hal::millis();
+    wait_length = ms;
+    return wait_for(dwell_over);
 }
 
 static bool planner_has_room() { return !g_blocks.full(); }
@@ -366,6 +459,17 @@ void enter_stopped() {
     ++g.abort_epoch;
 }
 
+void report_motors_off() {
+    if (!g.motors_off) return;
+    print(FS("echo:Motors off, home first:"));
+    for (uint8_t i = 0; i < kAxes; ++i)
+        if (g.motors_off >> i & 1) {
+            print_char(' ');
+            print_char(kAxisLetters[i]);
+        }
+    println();
+}
+
 void print_error(FlashStr what) {
     print(FS("Error:"));
     print(what);
@@ -384,7 +488,9 @@ void print_echo(FlashStr what) {
 }
 
 void print_text(const char* text, uint8_t len) {
-    for (uint8_t i = 0; i < len; ++i) print_char(text[i]);
+    // Received text is quoted back as printable ASCII only: a garbled byte (0xAD) is not
+    // UTF-8, and printcore's reader thread dies on a reply it cannot decode.
+    for (uint8_t i = 0; i < len && text[i]; ++i) print_char(text[i] >= ' ' && text[i] < 0x7F ? text[i] : '?');
 }
 
 int8_t axis_index(char letter) {
@@ -421,13 +527,20 @@ void boot(FlashStr reset_cause) {
 }
 
 void poll() {
+    static uint32_t last_byte_ms = 0;
     idle();
     while (queue_count < kCommandQueue) {
         const int c = hal::serial_get();
         if (c < 0) break;
         scan_current = false;
+        last_byte_ms = hal::millis();
         if (reader.feed(static_cast<char>(c))) take_line();
     }
+    // A line whose end was lost on the wire is ended after a quiet spell: a host that
+    // sends its next line only after this one's ok (printcore) would wait for ever.
+    if (queue_count < kCommandQueue && reader.partial() && hal::millis() - last_byte_ms >= kLineEndTimeoutMs &&
+        reader.feed('\n'))
+        take_line();
     if (hal::serial_take_overflow()) {
         m410_pending = 0;  // the M410 line itself may be among the lost bytes
         print_echo(FS("Serial receive overflow, bytes lost"));

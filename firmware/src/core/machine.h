@@ -34,6 +34,7 @@ struct State {
     int64_t feed_udeg_min;
     bool stopped;
     uint8_t homed;
+    uint8_t motors_off;            // switched off (M18/M84) and not homed since: untrusted
     uint32_t shutter_count;
     bool light;
     uint8_t abort_epoch;           // bumped by M112, M410 and end-stop hits
@@ -45,6 +46,7 @@ extern State g;
 bool wait_for(bool (*done)());
 bool wait_motion();             // until the planner is empty and the steppers still
 bool wait_ms(uint32_t ms);
+bool dwell_ms(uint32_t ms);     // G4: as wait_ms, but an M108 arriving meanwhile ends it
 bool motion_idle();
 
 // Queues a move by delta steps; waits for planner room. False if aborted.
@@ -54,6 +56,8 @@ void sync_to_steppers();
 // After a ratio change on the axes in mask: keep steps, recompute degrees, unhome.
 void ratio_changed(uint8_t mask);
 void enter_stopped();
+// "echo:Motors were off, home before moving: XA" when some are (M114, M119).
+void report_motors_off();
 
 void print_error(FlashStr what);     // "Error:<what>\n"
 void print_echo(FlashStr what);      // "echo:<what>\n"
@@ -61,7 +65,7 @@ void print_echo(FlashStr what);      // "echo:<what>\n"
 // hosts (OctoPrint) take "Error:" for a halt, so refusals go out as "echo:Refused: <what>"
 // (no newline: the caller ends the line), like Marlin's `echo:Unknown command: "X"`.
 void print_refusal(FlashStr what);
-void print_text(const char* text, uint8_t len);
+void print_text(const char* text, uint8_t len);  // received text: printable ASCII, '?' else; stops at NUL
 int8_t axis_index(char letter);      // 'X' -> 0 ... 'A' -> 3, else -1
 // True if w is in [lo, hi] (a whole number if integer); else prints
 // "Error:M<code> <letter> out of range [lo, hi]: <text>" (bounds in micro-units

@@ -1,3 +1,5 @@
+// Host-command code, not time-critical: loop optimisations cost flash here (docs/firmware-protocol.md).
+#pragma GCC optimize("no-tree-loop-optimize")
 #include "print.h"
 
 #include "hal.h"

@@ -1,3 +1,5 @@
+// Host-command code, not time-critical: loop optimisations cost flash here (docs/firmware-protocol.md).
+#pragma GCC optimize("no-tree-loop-optimize")
 #include "settings.h"
 
 #include <string.h>

@@ -1,3 +1,5 @@
+// Host-command code, not time-critical: loop optimisations cost flash here (docs/firmware-protocol.md).
+#pragma GCC optimize("no-tree-loop-optimize")
 #include "step_ratio.h"
 
 uint32_t gcd32(uint32_t a, uint32_t b) {

@@ -1,7 +1,7 @@
 """Marlin's numbered line protocol, as plain functions on text: no port, no clock.
 
 A host line is `N<n> <command>*<xor>`, where the checksum is the XOR of every byte before
-the `*`. The firmware answers each line it reads with zero or more lines and one `ok`;
+the `*` (or, once the link has asked for it, their CRC-32: `Cap:LINE_CRC32`). The firmware answers each line it reads with zero or more lines and one `ok`;
 a line that arrived garbled is answered with `Error:` naming the fault and
 `Resend: <n>`; a refusal is an `Error:` line or an `echo:` refusal (Marlin's convention
 for errors a host may recover from). `btfrig.link.riglink.RigLink` drives a port with
@@ -11,6 +11,7 @@ these pieces; docs/firmware-protocol.md ("The host's side of the link") says how
 from __future__ import annotations
 
 import re
+import zlib
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -29,12 +30,22 @@ UNKNOWN = re.compile(r'^echo:Unknown command:\s*"(.*)"\s*$')
 # host both mean "not done" (docs/firmware-protocol.md, "Refusals and halts").
 REFUSAL_PREFIXES = ("Error:", "echo:Refused: ", "echo:Unknown command: ")
 DUPLICATE = re.compile(r"^ok duplicate N(\d+)")
+# A checksum-valid numbered line that did not parse: the firmware asks for it again
+# (with `Resend:`), since it was most likely garbled in transit. A line error to the host.
+ASKED_AGAIN = "echo:Not understood, asking again: "
+# The capability the firmware offers in M115 for the CRC-32 check of numbered lines.
+CRC_CAPABILITY = "Cap:LINE_CRC32:1"
+# Refusals that quote the bytes they refused: the unknown command, the malformed value
+# (after its letter), the stray word.
+_QUOTING = re.compile(r'^echo:(?:Unknown command: |Refused: Bad number for ([A-Z]): |Refused: Bad word: )"(.*)"\s*$')
 
 
 def is_line_error(line: str) -> bool:
     """A framing error: the line was not taken (no line number consumed, nothing run).
     `Line too long` counts: the host's lines are short, so one that arrives too long is
     two copies run together by a damaged line end."""
+    if line.startswith(ASKED_AGAIN):
+        return True
     return line.startswith("Error:") and (any(e in line for e in LINE_ERRORS) or "Line too long" in line)
 
 
@@ -43,6 +54,19 @@ def is_refusal(line: str) -> bool:
     (`echo:Refused: ...`, `echo:Unknown command: ...`) or a halt (`Error:` other than a
     line error)."""
     return line.startswith(REFUSAL_PREFIXES) and not is_line_error(line)
+
+
+def quotes_other_bytes(refusal: str, command: str) -> bool:
+    """Whether a refusal quotes bytes the host did not send (`echo:Refused: Bad number for
+    A: "44.)97!88"` for `G1 A44.997188`): the line was damaged in transit, checksum and
+    all, and nothing ran."""
+    m = _QUOTING.match(refusal)
+    if not m:
+        return False
+    letter, text = m.groups()
+    if letter is None and refusal.startswith("echo:Unknown command: "):
+        return text.strip() != command
+    return (letter or "") + text not in command
 
 
 def duplicate_of(ok_line: str) -> int | None:
@@ -114,9 +138,15 @@ def checksum(text: str) -> int:
     return cs
 
 
-def numbered(n: int, command: str) -> str:
+def crc32(text: str) -> int:
+    """The CRC-32 (IEEE 802.3, zlib's) the firmware checks once a numbered M110 carried it."""
+    return zlib.crc32(text.encode("ascii"))
+
+
+def numbered(n: int, command: str, *, crc: bool = False) -> str:
+    """`N<n> <command>*<check>`: the XOR, or the CRC-32 when `crc`."""
     body = f"N{n} {command}"
-    return f"{body}*{checksum(body)}"
+    return f"{body}*{crc32(body) if crc else checksum(body)}"
 
 
 _COUNT = re.compile(r"Count\s+(.*)$")
@@ -159,6 +189,19 @@ def line_kind(line: str) -> str | None:
     if "Endstop hit" in line:
         return "endstop"
     return None
+
+
+_LAST_LINE = re.compile(r"^Error:.*, Last Line: (-?\d+)")
+
+
+def asked_for(line: str) -> int | None:
+    """The line a line error stands for: its `Resend: n`, or, for a line-number error
+    answered without one (a Resend is already pending), its `Last Line` + 1."""
+    r = resend_request(line)
+    if r is not None:
+        return r
+    m = _LAST_LINE.match(line)
+    return int(m.group(1)) + 1 if m else None
 
 
 def resend_request(line: str) -> int | None:

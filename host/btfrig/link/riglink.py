@@ -42,19 +42,19 @@ import threading
 import time
 from typing import Protocol
 
-from btfrig.link.line_protocol import (BAUD, JOINT_OF_AXIS, BoardReset, FirmwareError, LinkError, LinkTimeout, Listener,
-                                       Reply, duplicate_of, is_line_error, line_kind, numbered, parse_counts, resend_request,
-                                       unknown_command)
+from btfrig.link.line_protocol import (BAUD, CRC_CAPABILITY, JOINT_OF_AXIS, BoardReset, FirmwareError, LinkError, LinkTimeout,
+                                       Listener, Reply, duplicate_of, is_line_error, line_kind, numbered, parse_counts,
+                                       quotes_other_bytes, resend_request, unknown_command, asked_for)
 
 
-GARBLED_SENDS = 4  # sends of a line the wire keeps garbling into an unknown command
+GARBLED_SENDS = 4  # sends of a line the wire keeps garbling into other, refused text
 
 
-def garbled_into_unknown(reply: Reply) -> bool:
-    """Every error of `reply` is an unknown command other than the one sent: the line
-    arrived as other text (checksum intact) and nothing ran."""
-    texts = [unknown_command(e) for e in reply.errors]
-    return bool(texts) and all(t is not None and t != reply.command for t in texts)
+def garbled_in_transit(reply: Reply) -> bool:
+    """Every error of `reply` is a refusal that quotes other bytes than the line sent (an
+    unknown command, a bad number or word the host did not write): the line arrived as
+    other text, checksum intact, and nothing ran."""
+    return bool(reply.errors) and all(quotes_other_bytes(e, reply.command) for e in reply.errors)
 
 
 class SerialLike(Protocol):
@@ -79,7 +79,8 @@ class RigLink:
                  timeout_s: float = 15.0, resend_after_s: float = 3.0, max_resends: int = 8,
                  resend_settle_s: float = 0.05, wait_for_start: bool = True,
                  hello_after_s: float = 3.0, reconnect_s: float = 10.0,
-                 axis_joints: dict[str, str] | None = None, threaded: bool | None = None) -> None:
+                 axis_joints: dict[str, str] | None = None, threaded: bool | None = None,
+                 crc: bool = True) -> None:
         self.timeout_s = timeout_s
         self.start_timeout_s = start_timeout_s
         self.hello_after_s = hello_after_s
@@ -89,6 +90,10 @@ class RigLink:
         self.wait_for_start = wait_for_start
         self.reconnect_s = reconnect_s
         self.baud = baud
+        # Ask for the CRC-32 check at connect when the firmware offers it (M115), and
+        # whether the lines carry it now (a reset board is back on the XOR).
+        self.ask_crc = crc
+        self.crc = False
         self.axis_joints = dict(axis_joints or JOINT_OF_AXIS)
         self._path = port if isinstance(port, str) else None
         self.port_name = port if isinstance(port, str) else type(port).__name__
@@ -132,8 +137,22 @@ class RigLink:
         # The boot banner's remaining lines arrive before M110's ok.
         self.boot_lines += self._drain()
         self._connected_once = True
+        self.crc = False
         self.boot_lines += self.send("M110 N0", number=0).lines
+        self._negotiate_crc()
         return self
+
+    def _negotiate_crc(self) -> None:
+        """If the firmware offers `Cap:LINE_CRC32`, numbers the lines again with an M110
+        that carries a CRC-32: from then on every line carries one (docs/firmware-protocol.md,
+        "A stronger check"). A garble that still parses is then caught before it runs."""
+        if not self.ask_crc:
+            return
+        if CRC_CAPABILITY not in self.send("M115").lines:
+            return
+        self.crc = True
+        n = self.next_n
+        self.send(f"M110 N{n}", number=n)
 
     def _open(self) -> None:
         if self._given is not None:
@@ -313,11 +332,11 @@ class RigLink:
             self.reconnect()  # the port was lost on an earlier command: open it again
         for _ in range(GARBLED_SENDS):
             reply = self._send_line(command, number, timeout_s)
-            if number is not None or not garbled_into_unknown(reply):
+            if number is not None or not garbled_in_transit(reply):
                 break
-            # The line was damaged on the wire into text the firmware does not know, in a
-            # way its 8-bit checksum cannot see (two flips of one bit): nothing ran, so
-            # it goes again as a new line.
+            # The line was damaged on the wire into text the host did not send, in a way
+            # the 8-bit checksum cannot see (two flips of one bit), and refused: nothing
+            # ran, so it goes again as a new line.
             self.stats["garbled"] += 1
         if check and reply.refusals:
             raise FirmwareError(f"firmware refused line {reply.line_number} ({command!r}): {reply.refusals[0]}", reply)
@@ -329,7 +348,7 @@ class RigLink:
             self._resync_after_reset(stale)
         n = self.next_n if number is None else number
         self.next_n = n + 1
-        self._history[n] = numbered(n, command)
+        self._history[n] = numbered(n, command, crc=self.crc)
         self._history.pop(n - 64, None)
         reply = Reply(command, n)
         self._in_flight = True
@@ -344,7 +363,9 @@ class RigLink:
     def _resync_after_reset(self, lines: list[str]) -> None:
         self.boot_lines = lines[[ln.startswith("start") for ln in lines].index(True):]
         self.resets += 1
+        self.crc = False  # the reset board checks the XOR again
         self.boot_lines += self.send("M110 N0", number=0).lines
+        self._negotiate_crc()
 
     def _collect(self, reply: Reply, n: int, timeout_s: float) -> None:
         """Reads segments (the lines up to each ok) until one answers line n."""
@@ -356,7 +377,6 @@ class RigLink:
         decide_at: float | None = None  # when the firmware has been quiet long enough to act
         # M110 renumbers whatever the firmware's counter says, so it is always safe to repeat.
         renumbers = reply.command.startswith("M110")
-        behind = 0
         foreign: list[str] | None = None  # the last unknown-command answer for other text
         probing = False
         while True:
@@ -385,13 +405,13 @@ class RigLink:
                     elif r is not None and r > n:
                         taken = True  # n was taken: its own reply is still to come
                     elif r is not None and not taken:
-                        # The firmware's last line is r - 1 < n - 1. Once, this can be the
-                        # answer to an older copy; twice, the firmware is behind (a reply
-                        # was taken for a line it never took): renumber it, then resend.
-                        behind += 1
+                        # The firmware's last line is r - 1 < n - 1: it is behind (a reply
+                        # was taken for a line it never took; every answer after line
+                        # n - 1's ok is to a line read after it, so none is older). It
+                        # drops lines numbered past r while it waits for r: renumber it,
+                        # then resend.
                         self.stats["stale"] += 1
-                        if behind > 1:
-                            self._renumber(n - 1)
+                        self._renumber(n - 1)
                         self._resend(reply, n)
                     continue
                 quiet = now - last_heard
@@ -443,8 +463,11 @@ class RigLink:
                 self.stats["stale"] += 1  # a copy of an older line
                 continue
             if any(is_line_error(s) for s in segment):
-                asked = [r for r in map(resend_request, segment) if r is not None]
-                # A line too long asks for nothing: the copy in it was not taken.
+                # A line error behind a pending Resend names no Resend of its own: its
+                # Last Line says the same. A line too long asks for nothing: the copy
+                # in it was not taken.
+                asked = [r for r in map(resend_request, segment) if r is not None] or \
+                        [r for r in map(asked_for, segment) if r is not None]
                 pending_r = asked[-1] if asked else (n if pending_r is None else pending_r)
                 decide_at = now + self.resend_settle_s
                 segment = []
@@ -471,7 +494,7 @@ class RigLink:
         (M110 is taken at any number and runs nothing)."""
         self.stats["renumbers"] = self.stats.get("renumbers", 0) + 1
         command = f"M110 N{last}"
-        self._history[last] = numbered(last, command)
+        self._history[last] = numbered(last, command, crc=self.crc)
         self._write(self._history[last])
         self._collect(Reply(command, last), last, self.timeout_s)
 

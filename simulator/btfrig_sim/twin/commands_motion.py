@@ -9,6 +9,7 @@ from btfrig_sim.rigmodel import AXIS_ORDER, SWITCH_LABELS
 
 from . import homing
 from .gcode import Command
+from .lineproto import printable
 from .stepmath import c_trunc_div, format_fixed, format_micro, steps_to_deg_e4, udeg_to_steps
 
 if TYPE_CHECKING:
@@ -23,7 +24,7 @@ def _out_of_travel(fw: FirmwareTwin, i: int, target: int) -> None:
 
 def _bad_value(fw: FirmwareTwin, letter: str, c: Command) -> None:
     text = c.words[letter].text if letter in c.words else ""
-    fw.println(f'echo:Refused: Bad value for {letter}: "{text}"')
+    fw.println(f'echo:Refused: Bad value for {letter}: "{printable(text)}"')
 
 
 def g0_g1(fw: FirmwareTwin, c: Command) -> None:
@@ -36,6 +37,10 @@ def g0_g1(fw: FirmwareTwin, c: Command) -> None:
     for i, letter in enumerate(AXIS_ORDER):
         if not c.has_value(letter):
             continue
+        if fw.motors_off >> i & 1:
+            # Without holding torque the arm may have moved: its count means nothing.
+            fw.println(f"echo:Refused: Motor off: home {letter} first")
+            return None
         target[i] = target[i] + c.micro(letter) if fw.relative else c.micro(letter)
         a = fw.settings.axes[i]
         if fw.settings.soft_limits and not (a.soft_min_udeg <= target[i] <= a.soft_max_udeg):
@@ -52,7 +57,7 @@ def g0_g1(fw: FirmwareTwin, c: Command) -> None:
 def g4(fw: FirmwareTwin, c: Command) -> None:
     ms = c.integer("P") if c.has_value("P") else c_trunc_div(c.micro("S"), 1000)
     if ms > 0:
-        fw.wait_until(fw.time + ms / 1000.0)
+        fw.dwell_until(fw.time + ms / 1000.0)
 
 
 def g90(fw: FirmwareTwin, c: Command) -> None:
@@ -92,6 +97,13 @@ def m17(fw: FirmwareTwin, c: Command) -> None:
 def m18(fw: FirmwareTwin, c: Command) -> None:
     fw.wait_motion()
     fw.homed &= ~_axis_mask(c)
+    fw.motors_off |= _axis_mask(c)
+
+
+def report_motors_off(fw: FirmwareTwin) -> None:
+    if fw.motors_off:
+        letters = "".join(" " + letter for i, letter in enumerate(AXIS_ORDER) if fw.motors_off >> i & 1)
+        fw.println("echo:Motors off, home first:" + letters)
 
 
 def m114(fw: FirmwareTwin, c: Command) -> None:
@@ -100,6 +112,7 @@ def m114(fw: FirmwareTwin, c: Command) -> None:
                    for i, letter in enumerate(AXIS_ORDER))
     cnt = " ".join(f"{letter}:{fw.counts[i]}" for i, letter in enumerate(AXIS_ORDER))
     fw.println(f"{deg} Count {cnt}")
+    report_motors_off(fw)
 
 
 def m119(fw: FirmwareTwin, c: Command) -> None:
@@ -109,6 +122,7 @@ def m119(fw: FirmwareTwin, c: Command) -> None:
         for side in ("min", "max"):
             state = "TRIGGERED" if fw.switch_triggered(i, side) else "open"
             fw.println(f"{label}_{side}: {state}")
+    report_motors_off(fw)
 
 
 def m400(fw: FirmwareTwin, c: Command) -> None:

@@ -9,6 +9,7 @@ from btfrig_sim.rigmodel import AXIS_ORDER
 
 from .config import RANGES
 from .gcode import Command
+from .lineproto import printable
 from .settings import Settings, default_settings
 from .stepmath import MICRO, StepRatio, c_trunc_div, format_fixed, format_micro, ratio_micro
 
@@ -24,7 +25,7 @@ def in_range(fw: FirmwareTwin, code: int, letter: str, c: Command, lo: int, hi: 
     if whole and lo <= v <= hi:
         return True
     bounds = f"{lo}, {hi}" if integer else f"{format_micro(lo)}, {format_micro(hi)}"
-    fw.println(f"echo:Refused: M{code} {letter} out of range [{bounds}]: {w.text}")
+    fw.println(f"echo:Refused: M{code} {letter} out of range [{bounds}]: {printable(w.text)}")
     return False
 
 

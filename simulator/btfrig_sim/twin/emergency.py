@@ -1,4 +1,4 @@
-"""The receive interrupt's emergency parser: M112 and M410 act as their bytes arrive.
+"""The receive interrupt's emergency parser: M112, M410 and M108 are spotted as their bytes arrive.
 
 A line that starts (after an optional N<number>) with M112 or M410 is recognised at the
 first character after the code, before the line is complete, checked or queued, just as
@@ -19,7 +19,7 @@ class EmergencyParser:
         self.value = 0
 
     def _finish(self) -> int:
-        return KILL if self.value == 112 else QUICK_STOP if self.value == 410 else NONE
+        return KILL if self.value == 112 else QUICK_STOP if self.value in (410, 108) else NONE  # both verified
 
     def feed(self, c: str) -> int:
         digit = "0" <= c <= "9"

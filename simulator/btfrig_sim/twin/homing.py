@@ -50,6 +50,7 @@ def home_axis(fw: FirmwareTwin, i: int) -> str:
     fw.planned_steps[i] = steps
     fw.position_udeg[i] = a.home_udeg
     fw.homed |= 1 << i
+    fw.motors_off &= ~(1 << i)
     return "homed"
 
 
@@ -58,6 +59,7 @@ def set_zero(fw: FirmwareTwin, i: int) -> None:
     fw.planned_steps[i] = 0
     fw.position_udeg[i] = 0
     fw.homed |= 1 << i
+    fw.motors_off &= ~(1 << i)
 
 
 def g28(fw: FirmwareTwin, c: Command) -> None:

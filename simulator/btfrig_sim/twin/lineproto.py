@@ -4,12 +4,15 @@ Mirrors firmware/src/core/line_protocol.cpp: a line ends at '\\n' or '\\r', ';' 
 comment, at most 96 characters are kept, and "N<n> ... *<cs>" is checked against the last
 line number (M110 sets it): checksum first, then the number; one of the last four
 accepted lines again (same number and checksum) is a duplicate (docs/firmware-protocol.md).
+The check is the XOR, or a CRC-32 once a numbered M110 carried one; while a Resend is
+asked for, valid lines numbered past it are answered without a second Resend.
 """
 
 from __future__ import annotations
 
 import enum
 import re
+import zlib
 from dataclasses import dataclass, field
 
 MAX_LINE = 96
@@ -24,6 +27,9 @@ class LineStatus(enum.Enum):
     BAD_CHECKSUM = "checksum mismatch"
     NO_CHECKSUM = "No Checksum with line number"
     NO_LINE_NUMBER = "No Line Number with checksum"
+    # A Resend is asked for and this line is numbered past it: the host sent it before it
+    # saw the Resend. The line-number error and ok, without a second Resend.
+    BEYOND_RESEND = "beyond resend"
 
 
 class LineReader:
@@ -38,6 +44,11 @@ class LineReader:
         self._buf.clear()
         self._comment = False
         self._too_long = False
+
+    @property
+    def partial(self) -> bool:
+        """Some bytes of a line have come and its end has not."""
+        return bool(self._buf) or self._comment or self._too_long
 
     def feed(self, c: str) -> tuple[str, bool] | None:
         """One character in; a finished (line, too_long) or None."""
@@ -57,6 +68,12 @@ class LineReader:
         return None
 
 
+def printable(text: str) -> str:
+    """Received text as the firmware quotes it back: printable ASCII, '?' for any other
+    byte (a garbled 0xAD is not UTF-8, and printcore's reader thread dies on it)."""
+    return "".join(ch if " " <= ch < "\x7f" else "?" for ch in text)
+
+
 def checksum(text: str) -> int:
     cs = 0
     for b in text.encode("latin-1"):
@@ -64,20 +81,29 @@ def checksum(text: str) -> int:
     return cs
 
 
+def crc32(text: str) -> int:
+    """The stronger check (IEEE 802.3 CRC-32, as zlib's) a host asks for with its M110."""
+    return zlib.crc32(text.encode("latin-1"))
+
+
 _INT = re.compile(r"-?[0-9]+")
+_DIGITS = re.compile(r"[0-9]+")
 
 
 def _read_int(s: str, pos: int) -> tuple[int, int] | None:
     m = _INT.match(s, pos)
     if not m:
         return None
-    digits = m.group().lstrip("-")
-    v = 0
-    for ch in digits:
-        if v < 10_000_000_000:
-            v = v * 10 + int(ch)
-    v = min(v, 2**31 - 1)
+    v = min(int(m.group().lstrip("-")), 2**31 - 1)
     return (-v if m.group().startswith("-") else v), m.end()
+
+
+def _read_check(s: str) -> tuple[int, int] | None:
+    """The check after '*': digits only, at most 10 (saturating at 2**32 - 1, as the C)."""
+    m = _DIGITS.match(s)
+    if not m or len(m.group()) > 10:
+        return None
+    return min(int(m.group()), 2**32 - 1), m.end()
 
 
 def _strip_parens(s: str) -> str:
@@ -120,6 +146,18 @@ class LineState:
     # (number, checksum) of the last accepted line if it was a numbered M110: a copy of
     # it is a duplicate, not run again (its plain ok would pass for the next line's).
     m110: tuple[int, int] | None = None
+    # The check numbered lines carry: the XOR, or a CRC-32 once a numbered M110 carried one.
+    crc: bool = False
+    # A Resend is asked for: until line last + 1 or an M110 is accepted, valid lines
+    # numbered past it are BEYOND_RESEND.
+    resend_asked: bool = False
+
+
+def take_back(state: LineState) -> None:
+    """The line accepted last did not parse: its number is expected again, and a copy of it
+    is no duplicate."""
+    state.recent.pop(state.last_n & 3, None)
+    state.last_n -= 1
 
 
 def frame_line(line: str, too_long: bool, state: LineState) -> tuple[LineStatus, str]:
@@ -134,21 +172,31 @@ def frame_line(line: str, too_long: bool, state: LineState) -> tuple[LineStatus,
         if star is None:
             return LineStatus.NO_CHECKSUM, ""
         cs_text = line[star + 1 :].lstrip(" \t")
-        got = _read_int(cs_text, 0)
+        got = _read_check(cs_text)
         if not got:
             return LineStatus.BAD_CHECKSUM, ""
         cs, after = got
-        if cs_text[after:].strip(" \t") or cs != checksum(line[:star]):
+        if cs_text[after:].strip(" \t"):
             return LineStatus.BAD_CHECKSUM, ""
+        xor_ok = cs == checksum(line[:star])
         number = _read_int(line, p + 1)
+        q = number[1] if number else p + 1
+        # M110 is recognised by the first word after the number, comments and all.
+        m110 = number is not None and _is_m110(line[q:star].lstrip(" \t"))
+        # The CRC only where it can count, as the firmware computes it.
+        crc_ok = (state.crc or m110) and cs == crc32(line[:star])
+        if not ((xor_ok or crc_ok) if m110 else (crc_ok if state.crc else xor_ok)):
+            return LineStatus.BAD_CHECKSUM, ""
         if number is None:
             return LineStatus.BAD_LINE_NUMBER, ""
-        n, q = number
-        # M110 is recognised by the first word after the number, comments and all.
-        if _is_m110(line[q:star].lstrip(" \t")):
+        n = number[0]
+        cs &= 0xFF  # the duplicate memory keeps the check's low byte, as the firmware
+        if m110:
             if state.m110 == (n, cs):
                 return LineStatus.DUPLICATE, ""
             state.m110 = (n, cs)
+            state.crc = bool(crc_ok)
+            state.resend_asked = False
             cmd = _strip_parens(line[q:star])
             m = _m110_number(cmd)
             state.last_n = n if m is None else m
@@ -159,10 +207,13 @@ def frame_line(line: str, too_long: bool, state: LineState) -> tuple[LineStatus,
             state.last_n = n
             state.recent[n & 3] = cs
             state.m110 = None
+            state.resend_asked = False
             # A numbered line always gets its ok, even with nothing in it.
             return LineStatus.COMMAND, _strip_parens(line[q:star])
         if 0 <= behind < 4 and state.recent.get(n & 3) == cs:
             return LineStatus.DUPLICATE, ""
+        if state.resend_asked and behind < 0:
+            return LineStatus.BEYOND_RESEND, ""
         return LineStatus.BAD_LINE_NUMBER, ""
     if too_long:
         return LineStatus.TOO_LONG, ""

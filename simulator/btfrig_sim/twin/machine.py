@@ -33,6 +33,7 @@ from . import commands_io, commands_motion, commands_settings
 from .config import (
     ALLOWED_WHEN_STOPPED,
     BUSY_INTERVAL_S,
+    LINE_END_TIMEOUT_S,
     CAPABILITIES,
     DEFAULT_FEED_UDEG_MIN,
     FIRMWARE_VERSION,
@@ -42,7 +43,7 @@ from .config import (
 )
 from .emergency import KILL, QUICK_STOP, EmergencyParser, caught_on_arrival
 from .gcode import Command, ParseStatus, parse_gcode
-from .lineproto import LineReader, LineState, LineStatus, frame_line
+from .lineproto import LineReader, LineState, LineStatus, crc32, frame_line, printable, take_back
 from .mechanics import STUCK_CLOSED, STUCK_NONE, STUCK_OPEN, Motor
 from .motion import Block, plan_block
 from .settings import Settings, default_settings
@@ -130,6 +131,7 @@ class FirmwareTwin:
         self.feed_udeg_min = DEFAULT_FEED_UDEG_MIN
         self.stopped = False
         self.homed = 0
+        self.motors_off = 0  # switched off (M18/M84) and not homed since: untrusted
         self.shutter_count = 0
         self.light = False
         self.line_state = LineState()
@@ -144,6 +146,10 @@ class FirmwareTwin:
         self._queue: list[str] = []
         self._executing = False
         self.m410_pending = 0
+        self.asked_again: tuple[int, int] | None = None  # (number, CRC of the command)
+        self.dwell_cancelled = False
+        self._dwelling = False
+        self._last_take_t = 0.0  # when the main loop last took a byte from the ring
         self.lines_taken = 0
         self.stopped_line = 0
         self.stopped_ahead = False
@@ -249,6 +255,7 @@ class FirmwareTwin:
             if self.m410_pending:
                 self._verify_quick_stops()
             while len(self._queue) < COMMAND_QUEUE and self._rx:
+                self._last_take_t = self.time
                 done = self.reader.feed(chr(self._rx.pop(0)))
                 if done is not None:
                     self._take_line(*done)
@@ -275,6 +282,8 @@ class FirmwareTwin:
             if done is None:
                 continue
             status, cmd = frame_line(*done, state)
+            if status is LineStatus.COMMAND and _is_code(cmd, "M108"):
+                self.dwell_cancelled = True  # Marlin's "break out of a wait"
             if (status is LineStatus.COMMAND and _is_code(cmd, "M410")
                     and not (self.stopped_ahead and index <= self.stopped_line)):
                 self._quick_stop()
@@ -283,7 +292,20 @@ class FirmwareTwin:
             index += 1
 
     def idle_until(self, t: float) -> None:
-        """Lets simulated time pass with no command running (motion goes on)."""
+        """Lets simulated time pass with no command running (motion goes on). A line
+        whose end was lost is ended after LINE_END_TIMEOUT_S of quiet, as machine.cpp's
+        poll() does (a host that waits for its ok would wait for ever)."""
+        deadline = self._last_take_t + LINE_END_TIMEOUT_S
+        if self.reader.partial and len(self._queue) < COMMAND_QUEUE and not self._rx and deadline <= t:
+            if deadline > self.time:
+                try:
+                    self._advance(deadline)
+                except _Abort:
+                    pass
+            done = self.reader.feed("\n")
+            if done is not None:
+                self._take_line(*done)
+            self._poll()
         if t > self.time:
             try:
                 self._advance(t)
@@ -293,6 +315,7 @@ class FirmwareTwin:
     # ------------------------------------------------------------------ lines
     def _take_line(self, line: str, too_long: bool) -> None:
         self._handle_events()
+        self.dwell_cancelled = False  # the next scan of the ring says again
         caught = caught_on_arrival(line)
         if caught & QUICK_STOP and self.m410_pending:
             self.m410_pending -= 1
@@ -308,10 +331,17 @@ class FirmwareTwin:
         status, cmd = frame_line(line, too_long, self.line_state)
         if status is LineStatus.EMPTY:
             return
+        if status is LineStatus.BEYOND_RESEND:
+            # Sent before the host saw the Resend still asked for: answered, not asked
+            # again (a second Resend would make printcore send two lines for one).
+            self.println(f"Error:{LineStatus.BAD_LINE_NUMBER.value}, Last Line: {self.line_state.last_n}")
+            self.println("ok")
+            return
         if status is LineStatus.TOO_LONG:
             self.println("echo:Refused: Line too long")
             self.println("ok")
             return
+        numbered = line.lstrip(" \t").startswith("N")
         if status is LineStatus.DUPLICATE:
             # Answered in its turn, never run again (the number as the line wrote it).
             number = _DUPLICATE_NUMBER.match(line.lstrip(" \t")[1:]).group()  # type: ignore[union-attr]
@@ -319,8 +349,7 @@ class FirmwareTwin:
             return
         if status is not LineStatus.COMMAND:
             self.println(f"Error:{status.value}, Last Line: {self.line_state.last_n}")
-            self.println(f"Resend: {self.line_state.last_n + 1}")
-            self.println("ok")
+            self._ask_again()
             return
         if _is_code(cmd, "M112"):
             if not caught & KILL:
@@ -332,7 +361,32 @@ class FirmwareTwin:
                 self._quick_stop()
             self.println("ok")
             return
+        if _is_code(cmd, "M108"):  # it ended the dwell it arrived during, if any
+            self.println("ok")
+            return
+        if numbered and not understood(cmd):
+            # Checksum-valid but not a command we know: most likely garbled in transit.
+            # Asked for once more; the same bytes again run (and are refused).
+            asked = (self.line_state.last_n, crc32(cmd))
+            if self.asked_again != asked:
+                self.asked_again = asked
+                take_back(self.line_state)
+                self.println(f'echo:Not understood, asking again: "{printable(cmd)}"')
+                self._ask_again()
+                return
         self._enqueue(cmd)
+
+    def _ask_again(self) -> None:
+        """Resend: last + 1, and the whole lines waiting in the receive ring dropped (Marlin
+        empties the ring; the line still arriving is kept, as its tail would be a
+        fragment), so a host that sends a line on every Resend and every ok (printcore)
+        is not driven past the ring's size (machine.cpp, discard_received)."""
+        ends = [i for i, b in enumerate(self._rx) if b in (0x0A, 0x0D)]
+        if ends:
+            del self._rx[: ends[-1] + 1]
+        self.line_state.resend_asked = True
+        self.println(f"Resend: {self.line_state.last_n + 1}")
+        self.println("ok")
 
     def _enqueue(self, cmd: str) -> None:
         self._queue.append(cmd[:96])
@@ -346,11 +400,11 @@ class FirmwareTwin:
             return
         result, c = parse_gcode(cmd)
         if result.status is ParseStatus.BAD_NUMBER:
-            self.println(f'echo:Refused: Bad number for {result.bad_letter}: "{result.bad_text}"')
+            self.println(f'echo:Refused: Bad number for {result.bad_letter}: "{printable(result.bad_text)}"')
             self.println("ok")
             return
         if result.status is ParseStatus.BAD_WORD:
-            self.println(f'echo:Refused: Bad word: "{result.bad_text}"')
+            self.println(f'echo:Refused: Bad word: "{printable(result.bad_text)}"')
             self.println("ok")
             return
         ok = result.status is ParseStatus.OK
@@ -364,7 +418,7 @@ class FirmwareTwin:
         self._busy_last = self.time
         handler = HANDLERS.get((c.letter, c.code)) if ok else None
         if handler is None:
-            self.println(f'echo:Unknown command: "{cmd}"')
+            self.println(f'echo:Unknown command: "{printable(cmd)}"')
         else:
             try:
                 handler(self, c)
@@ -432,6 +486,8 @@ class FirmwareTwin:
                     self._receive(self._wire.popleft()[1])
                     if self.abort_epoch != epoch:
                         raise _Abort  # M112 or a verified M410 arrived meanwhile
+                    if self._dwelling and self.dwell_cancelled:
+                        t = self.time  # a verified M108 ends the dwell here
                     continue
             if self.wait_hook is not None and self._executing:
                 step_to = min([t, shot] + [x for x in (hit[0] if hit else None, next_busy) if x is not None])
@@ -492,6 +548,19 @@ class FirmwareTwin:
         finally:
             self._waiting = False
         self._handle_events()
+
+    def dwell_until(self, t: float) -> None:
+        """G4: wait_until, but a verified M108 in the receive ring ends it (one that is
+        there already when the dwell starts, too: read after it, it is meant for it)."""
+        if self.m410_pending:
+            self._verify_quick_stops()  # as the firmware's wait loop scans at once
+        if self.dwell_cancelled:
+            return
+        self._dwelling = True
+        try:
+            self.wait_until(t)
+        finally:
+            self._dwelling = False
 
     def wait_motion(self) -> None:
         while self.blocks:
@@ -638,3 +707,15 @@ HANDLERS: dict[tuple[str, int], Handler] = {
     ("M", 110): m110, ("M", 115): m115, ("M", 999): m999,
     **commands_motion.HANDLERS, **commands_settings.HANDLERS, **commands_io.HANDLERS,
 }
+
+# Codes answered outside HANDLERS: M105 by execute(), M108, M112 and M410 by take_line.
+_ANSWERED_ELSEWHERE = {("M", 105), ("M", 108), ("M", 112), ("M", 410)}
+
+
+def understood(cmd: str) -> bool:
+    """Whether a command parses and names a code the firmware has (machine.cpp's
+    kKnownCodes): a numbered line that does not is asked for again."""
+    if not cmd:
+        return True  # a numbered empty line
+    result, c = parse_gcode(cmd)
+    return result.status is ParseStatus.OK and ((c.letter, c.code) in HANDLERS or (c.letter, c.code) in _ANSWERED_ELSEWHERE)
