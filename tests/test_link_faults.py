@@ -79,3 +79,24 @@ def test_the_light_switched_around_the_shutter_never_pulses_the_ir_led(firmware_
         assert len(sim.log.of("shutter")) == 2 * rounds
         assert len(sim.log.of("ir_frame")) == 2 * rounds
         assert [e["on"] for e in sim.log.of("light")] == [True, False] * rounds
+
+
+def test_after_m84_the_client_refuses_to_trust_the_counts_until_homed(rig_path: Path) -> None:
+    """OctoPrint's default cancel script sends M84: the arms lose their holding torque,
+    the firmware then refuses moves until homed and says so in M114, and the client
+    stops a run that starts without homing, naming the joints (issue 17)."""
+    from btfrig.link.line_protocol import LinkError
+    from btfrig.link.rigclient import RigClient
+    from btfrig.rig import load_rig
+    from btfrig_sim.twin import FirmwareTwin
+    from btfrig_sim.twin.transport import TwinPort
+
+    rig = load_rig(rig_path)
+    client = RigClient(RigLink(TwinPort(FirmwareTwin())).connect(), rig)
+    assert client.counts() and client.motors_off == []
+    client.link.send("M84")
+    client.counts()
+    assert sorted(client.motors_off) == ["S1", "S2", "S3", "S4"]
+    with pytest.raises(LinkError, match=r"S1, S2, S3, S4 were switched off \(M18/M84\)"):
+        client.run_gcode(["G1 X1 Y1"])
+    assert "Motor off: home X first" in client.link.send("G1 X1").refusals[0]

@@ -25,6 +25,8 @@ from btfrig.planning.joint_steps import angle_to_steps
 from btfrig.rig import Rig
 
 _SHUTTER = re.compile(r"^echo:Shutter:(\d+)")
+# M114 / M119 after M18/M84: the axes whose motors were off and that are not homed since.
+_MOTORS_OFF = re.compile(r"^echo:Motors off, home first:((?: [XYZA])+)$")
 _SETTING_CODES = ("M350", "M730", "M731", "M201", "M203", "M208", "M92")
 _WORD = re.compile(r"([A-Z])(-?\d+(?:\.\d+)?)")
 
@@ -59,6 +61,7 @@ class RigClient:
         self._joint = {letter: j for j, letter in self._letter.items()}
         self.expected_shutters: int | None = None
         self.report = RunReport()
+        self.motors_off: list[str] = []  # joint ids, from the last M114: untrusted until homed
 
     # ------------------------------------------------------------------ plumbing
     def _send(self, command: str, *, retry: bool = True) -> Reply:
@@ -105,6 +108,8 @@ class RigClient:
         """The live step counts by joint id. Asked again if the reply does not parse."""
         for _ in range(self.retries + 1):
             reply = self._send("M114")
+            self.motors_off = [self._joint[a] for ln in reply.lines if (m := _MOTORS_OFF.match(ln))
+                               for a in m.group(1).split() if a in self._joint]
             for ln in reply.lines:
                 if "Count" in ln:
                     try:
@@ -269,6 +274,11 @@ class RigClient:
             if word in ("G0", "G1"):
                 if pose is None:
                     pose = self.counts()
+                    if self.motors_off:
+                        # Switched off since they were homed (OctoPrint's cancel script
+                        # sends M84): the counts say nothing of where the arms are.
+                        raise LinkError(f"the motors of {', '.join(self.motors_off)} were switched off (M18/M84) "
+                                        f"since they were homed: home the rig (G28) before moving it")
                 target = self.steps_of_move(line, target or pose)
                 moves.append(line)
             elif word == "M400":
