@@ -34,6 +34,8 @@ def answer(client: DaemonClient, calibration_id: str, scenes: list[str], after: 
             with pytest.raises(DaemonError) as busy:
                 client.home()  # the rig is the calibration's while it runs
             assert busy.value.status == 409 and "calibration" in str(busy.value.detail)
+            rig = client.rig()  # the truth while the calibration holds the board
+            assert rig["connected"] and rig["held_by"]["kind"] == "calibration" and rig["held_by"]["id"] == calibration_id
             client.sim_scene(scenes.pop(0))
             client.confirm(event["prompt"])
         elif event["type"] == "calibration_ended":

@@ -30,6 +30,9 @@ def test_schemathesis_finds_no_server_error_and_no_schema_violation(daemon, tmp_
                         "response_schema_conformance",
             "--max-examples", os.environ.get("BTFRIG_FUZZ_EXAMPLES", "25"),
             "--exclude-path", "/api/events",  # an endless stream; its own tests cover it
+            # The simulated rig's faults (a board reset, a garbled serial line) would slow every
+            # later bench call of the run; tests/test_daemon_frames.py uses it as meant.
+            "--exclude-path", "/api/sim/fault",
             "--header", f"Authorization: Bearer {TOKEN}",
             "--request-timeout", "120", "--workers", "1", "--seed", "1",
             "--phases", "examples,coverage,fuzzing", "--max-time", "150"]
@@ -46,7 +49,8 @@ MUTATING = [("post", "/api/rig/home", None), ("post", "/api/rig/move", {"degrees
             ("post", "/api/sessions/x/start", None), ("post", "/api/sessions/x/pause", None),
             ("post", "/api/sessions/x/resume", None), ("post", "/api/sessions/x/abort", None),
             ("post", "/api/prompts/x/confirm", None), ("post", "/api/calibrations", {"kind": "dark"}),
-            ("post", "/api/calibrations/x/abort", None), ("post", "/api/sim/scene", {"scene": "dark"})]
+            ("post", "/api/calibrations/x/abort", None), ("post", "/api/sim/scene", {"scene": "dark"}),
+            ("post", "/api/sim/fault", {"fault": "stall X 0"})]
 
 
 @pytest.mark.parametrize("method,path,body", MUTATING)

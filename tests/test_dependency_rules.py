@@ -164,3 +164,42 @@ def test_the_simulator_registers_its_command_through_an_entry_point():
     found = {ep.name: ep.value for ep in entry_points(group="btfrig.commands")}
     assert found.get("sim") == "btfrig_sim.command:register", (
         "the `btfrig sim` entry point is missing: reinstall (make setup, or pip install -e '.[dev]')")
+
+
+def import_circles(package_dir: Path, within: str) -> list[list[str]]:
+    """The circles of imports among the modules under `within` (each at least two
+    modules that import one another, directly or round about), function-level imports
+    included."""
+    modules = {module_name(p, package_dir): p for p in package_dir.rglob("*.py")}
+    modules = {m: p for m, p in modules.items() if _under(m, within)}
+    graph = {m: sorted({t for t, _ in imports_of(p, package_dir) if t in modules and t != m})
+             for m, p in modules.items()}
+    circles, done = [], set()
+    for start in sorted(graph):  # the modules `start` reaches that reach it back: its circle
+        if start in done or start not in _reachable(graph, start):
+            continue
+        circle = sorted(m for m in _reachable(graph, start) if start in _reachable(graph, m))
+        done.update(circle)
+        circles.append(circle)
+    return circles
+
+
+def _reachable(graph: dict[str, list[str]], start: str) -> set[str]:
+    reach, todo = set(), [start]
+    while todo:
+        for nxt in graph[todo.pop()]:
+            if nxt not in reach:
+                reach.add(nxt)
+                todo.append(nxt)
+    return reach
+
+
+def test_the_daemons_modules_import_one_another_in_no_circle(tmp_path):
+    assert import_circles(HOST_PACKAGE, "btfrig.daemon") == []
+    pkg = tmp_path / "btfrig"
+    _write(pkg, "__init__.py")
+    _write(pkg, "daemon/__init__.py")
+    _write(pkg, "daemon/service.py", "from .calibrations import Calibrations\n")
+    _write(pkg, "daemon/calibrations.py", "def start():\n    from .service import Conflict\n")
+    _write(pkg, "daemon/errors.py", "")
+    assert import_circles(pkg, "btfrig.daemon") == [["btfrig.daemon.calibrations", "btfrig.daemon.service"]]

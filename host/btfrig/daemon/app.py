@@ -22,7 +22,8 @@ from btfrig.errors import BtfrigError, ConfigError
 from .auth import TokenGuard
 from .routes import calibrations, datasets, events, meta, plans, rig, sessions
 from .models import Problem
-from .service import Conflict, Daemon, NotFound
+from .errors import Conflict, NotFound
+from .service import Daemon
 
 API_VERSION = "1"
 

@@ -79,8 +79,10 @@ class DaemonClient:
     def create_plan(self, scheme: str, *, policy: str = "shift") -> dict:
         return self._call("POST", "/api/plans", json={"scheme": scheme, "policy": policy})
 
-    def create_session(self, plan_id: str, *, name: str | None = None) -> dict:
-        body = {"plan_id": plan_id} | ({"name": name} if name else {})
+    def create_session(self, plan_id: str, *, name: str | None = None, process: bool = False,
+                       calibration: str | None = None) -> dict:
+        body = {"plan_id": plan_id} | ({"name": name} if name else {}) | ({"process": True} if process else {}) \
+            | ({"calibration": calibration} if calibration else {})
         return self._call("POST", "/api/sessions", json=body)
 
     def session(self, session_id: str) -> dict:
@@ -117,6 +119,10 @@ class DaemonClient:
     def sim_scene(self, scene: str) -> dict:
         """On a simulated rig: what its camera shows (`charuco holder`, `white holder`, `dark`, ...)."""
         return self._call("POST", "/api/sim/scene", json={"scene": scene})
+
+    def sim_fault(self, fault: str) -> dict:
+        """On a simulated rig: one of its faults (`stall Y 0.02`, `reset`, ...)."""
+        return self._call("POST", "/api/sim/fault", json={"fault": fault})
 
     # --- datasets -------------------------------------------------------------------------
     def datasets(self) -> list[dict]:

@@ -46,10 +46,19 @@ class JointState(BaseModel):
     endstop: bool | None = Field(None, description="true when the joint's end-stop is triggered; null where it has none")
 
 
+class Holder(BaseModel):
+    kind: Literal["session", "calibration", "bench"]
+    id: str = Field(description="the session's or calibration's name, or the bench call (home, move, shutter...)")
+    since: float = Field(description="Unix time the board was lent")
+
+
 class RigStatus(BaseModel):
     device: str
-    connected: bool
+    connected: bool = Field(description="the board answers: the daemon's bench link read it, or a holder has it")
     busy_with_session: str | None
+    held_by: Holder | None = Field(None, description="who holds the board now (null: nobody, the bench is free)")
+    owed_frames: int = Field(0, description="frames the camera still owes for shutters already fired; "
+                                            "set aside before the next session or calibration starts")
     rig_name: str
     joints: list[JointState]
     light: bool | None = None
@@ -98,6 +107,9 @@ class PlanDetail(PlanInfo):
 class SessionRequest(Body):
     plan_id: Name
     name: Name | None = Field(None, description="the dataset folder's name inside --data (default: made from the date)")
+    process: bool = Field(False, description="make textures while capturing, as `btfrig session run --process`")
+    calibration: Name | None = Field(None, description="with process: the calibration in DATA/calibrations/ "
+                                                       "(implies process; default: the one the dataset was processed with)")
 
 
 class Fault(BaseModel):
@@ -130,6 +142,7 @@ class SessionState(BaseModel):
     prompt: Prompt | None = None
     last_frame: str | None = None
     last_frame_capture: int | None = None
+    process: bool = Field(False, description="textures are made while it captures (docs/sessions.md)")
     captures: list[CaptureStatus] | None = None
 
 
@@ -170,6 +183,17 @@ class CurrentCalibration(BaseModel):
 class SceneRequest(Body):
     scene: Annotated[str, Field(min_length=1, max_length=200, pattern=r"^[A-Za-z0-9 .=_-]+$",
                                 description="the simulator's scene words, e.g. `charuco holder` or `dark`")]
+
+
+SIM_FAULT = (r"^(reset|stall [XYZAxyza] [0-9.]{1,8}|endstop [a-z_]{1,8} (open|closed|normal)"
+             r"|uart (corrupt|drop) [0-9.]{1,8})$")
+
+
+class SimFaultRequest(Body):
+    fault: Annotated[str, Field(min_length=1, max_length=100, pattern=SIM_FAULT,
+                                description="one of the simulated rig's faults (docs/simulator.md): `reset`, "
+                                            "`stall AXIS FRACTION`, `endstop LABEL open|closed|normal`, "
+                                            "`uart corrupt|drop RATE`")]
 
 
 # --- datasets --------------------------------------------------------------------------

@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 import uuid
 
+from .errors import NotFound
 from .event_hub import EventHub
 
 
@@ -43,8 +44,6 @@ class PromptBoard:
         return None
 
     def confirm(self, prompt_id: str) -> None:
-        from .service import NotFound
-
         with self._lock:
             entry = self._open.get(prompt_id)
             if entry is None:

@@ -6,44 +6,30 @@ own thread) and the event hub every web page and lab script follows. The REST ro
 thin: each one calls a method here, and a `Conflict` or `NotFound` raised here becomes a
 409 or a 404.
 
-Between sessions the daemon keeps its own link to the board for the bench calls (status,
-home, move, shutter, light); a session gets the board to itself, so the daemon closes its
-link before the engine connects and the bench calls get 409 while the session runs.
+The board has one owner (btfrig.daemon.board): it lends the rig to a session
+(btfrig.daemon.sessions), a calibration (btfrig.daemon.calibrations) or a bench call
+(status, home, move, shutter, light), one at a time, and refuses the others with a 409;
+it keeps the daemon's own link for the bench calls and the ledger of frames still owed.
 """
 
 from __future__ import annotations
 
-import threading
-from datetime import datetime, timezone
 from pathlib import Path
 
 from btfrig.errors import BtfrigError
 from btfrig.rig import Rig, load_rig
-from btfrig.session import (Dataset, RunEngine, SessionOptions, WatchedFolder, device_spec, read_journal)
+from btfrig.session import SessionOptions, device_spec
 from btfrig.session.device import PortDevice, SimDevice
 
+from .board import Board
 from .calibrations import Calibrations
+from .errors import BadField, Conflict, NotFound
 from .event_hub import EventHub
-from .plans import PlanStore, plan_captures
+from .plans import PlanStore
 from .prompts import PromptBoard
+from .sessions import Sessions
 
-RUNNING_STATES = ("ready", "running", "pausing", "paused")
-
-
-class Conflict(BtfrigError):
-    """The call cannot be done now (a session runs, one is already running)."""
-
-
-class NotFound(BtfrigError):
-    """No such plan, session or dataset."""
-
-
-class BadField(ValueError):
-    """A well-formed request whose value the rig cannot take (a 422 naming the field)."""
-
-    def __init__(self, field: str, reason: str) -> None:
-        super().__init__(reason)
-        self.field = field
+__all__ = ["BadField", "Conflict", "Daemon", "NotFound"]
 
 
 class Daemon:
@@ -61,18 +47,16 @@ class Daemon:
                                 frames=frames if device != "sim" else self.data_dir / ".incoming")
         self.device_name = "simulator" + (" (firmware in simavr)" if firmware else " (twin)") if device == "sim" else device
         self._device: PortDevice | SimDevice | None = None
-        self._lock = threading.RLock()  # guards the link, the engine and the fields below
-        self._link = None
-        self._engine: RunEngine | None = None
-        self._session_id: str | None = None
-        self._unsubscribe = None
-        self._last_frame: tuple[str, int | None] | None = None
-        self._done: set[int] = set()
-        self._current: int | None = None
-        self._light: bool | None = None
-        self._pose: dict | None = None  # last verified counts by joint id, from the session's events
+        # What the rig was last seen doing: by the bench calls, or by a session's events.
+        self.rig_seen: dict = {"counts": None, "light": None}
+        self.board = Board(connect=self._connect, frames_dir=Path(self.spec["frames"]),
+                           rejected_dir=self.data_dir / "rejected", hub=self.hub,
+                           quiet_s=self.options.frame_timeout_s)
+        self.sessions = Sessions(data_dir=self.data_dir, rig_path=self.rig_path, plans=self.plans, board=self.board,
+                                 hub=self.hub, prompts=self.prompts, options=self.options, device=self.spec,
+                                 rig_seen=self.rig_seen)
         self.calibrations = Calibrations(data_dir=self.data_dir, rig=self.rig, hub=self.hub, prompts=self.prompts,
-                                         take_board=self._lend_board, give_back=lambda: None)
+                                         board=self.board)
 
     # ------------------------------------------------------------------ lifetime
     def open(self) -> None:
@@ -82,15 +66,11 @@ class Daemon:
 
     def close(self) -> None:
         """Pauses a running session cleanly (the journal says so), then lets go of the rig."""
-        engine = self._engine
-        if engine is not None and engine.state in RUNNING_STATES:
-            engine.suspend()
-            engine.wait(timeout=120)
+        self.sessions.close()
         if self.calibrations.running():
             self.calibrations.abort(self.calibrations.running())
             self.calibrations.wait(timeout_s=120)
-        with self._lock:
-            self._close_link()
+        self.board.close()
         if self._device is not None:
             self._device.close()
 
@@ -103,54 +83,41 @@ class Daemon:
 
     def _connect(self):
         """A new link to the board (the engine calls this again after a lost board)."""
+        if self._device is None:
+            raise Conflict("the daemon has no device open")
         return self._device.connect()
 
     @property
     def device_open(self) -> bool:
         return self._device is not None
 
-    # ------------------------------------------------------------------ the bench link
-    def _close_link(self) -> None:
-        if self._link is not None:
-            try:
-                self._link.close()
-            finally:
-                self._link = None
-
-    def _bench_link(self):
-        """The daemon's own link, opened on first use; 409 while a session owns the board."""
-        if self.session_running():
-            raise Conflict(f"session {self._session_id} is using the rig: pause or abort it first")
-        if self.calibrations.running():
-            raise Conflict(f"calibration {self.calibrations.running()} is using the rig: finish or abort it first")
-        if self._link is None:
-            if self._device is None:
-                raise Conflict("the daemon has no device open")
-            self._link = self._connect()
-        return self._link
-
-    def _bench(self, fn):
-        """Runs fn(client) on the daemon's own link through the typed, checked rig client."""
+    # ------------------------------------------------------------------ the bench
+    def _bench(self, what: str, fn, *, shoots: bool = False):
+        """Runs fn(client) as a bench lease, through the typed, checked rig client."""
         from btfrig.link.rigclient import RigClient
 
-        with self._lock:
-            link = self._bench_link()
-            try:
-                return fn(RigClient(link, self.rig, timeout_s=300))
-            except BtfrigError:
-                self._close_link()  # a link that failed is reopened next time, from a clean state
-                raise
+        return self.board.bench(what, lambda link: fn(RigClient(link, self.rig, timeout_s=300)),
+                                frames_into=self.data_dir / "rejected" if shoots else None)
 
     def rig_status(self) -> dict:
+        """The rig as it is: who holds it, and the counts where they can be known safely
+        (a bench read when nobody holds it; a session's last verified counts)."""
         joints = [{"id": jid, "steps": None, "degrees": None, "endstop": None} for jid in self.rig.joints]
-        if not self.session_running() and self._device is not None:
+        held = self.board.holder()
+        counts, switches, connected = {}, {}, False
+        if held is None and self._device is not None:
             try:
-                counts, switches = self._bench(lambda rig: (rig.counts(), rig.endstops()))
+                counts, switches = self._bench("status", lambda rig: (rig.counts(), rig.endstops()))
                 connected = True
+                self.rig_seen["counts"] = dict(counts)
+            except Conflict:  # someone took the board meanwhile: report them next time
+                held = self.board.holder()
             except BtfrigError:
-                counts, switches, connected = {}, {}, False
-        else:
-            counts, switches, connected = self._pose or {}, {}, self.session_running()
+                pass
+        if held is not None:
+            connected = True  # the holder has the link
+            if held.kind == "session":
+                counts = self.rig_seen["counts"] or {}
         for j in joints:
             joint = self.rig.joints[j["id"]]
             steps = counts.get(j["id"])
@@ -160,10 +127,11 @@ class Daemon:
             if joint.endstop is not None and switches:
                 j["endstop"] = bool(switches.get(f"{letter}_min") or switches.get(f"{letter}_max"))
         return {"device": self.device_name, "connected": connected, "busy_with_session": self.running_session_id(),
-                "rig_name": self.rig.name, "joints": joints, "light": self._light}
+                "held_by": held.describe() if held is not None else None, "owed_frames": self.board.owed()["frames"],
+                "rig_name": self.rig.name, "joints": joints, "light": self.rig_seen["light"]}
 
     def home(self) -> dict:
-        counts = self._bench(lambda rig: rig.home())
+        counts = self._bench("home", lambda rig: rig.home())
         self.hub.publish({"type": "rig_homed", "counts": counts})
         return {"ok": True, "detail": f"homed at {counts}"}
 
@@ -184,39 +152,40 @@ class Daemon:
             if not (travel.min <= deg <= travel.max):
                 unit = "degrees" if degrees and jid in degrees else "steps"
                 raise BadField(f"{unit}.{jid}", f"{jid}: {deg:g}° is outside its travel {travel.min:g}..{travel.max:g}°")
-        counts = self._bench(lambda rig: rig.move_to_steps(targets))  # checked by M114 afterwards
+        counts = self._bench("move", lambda rig: rig.move_to_steps(targets))  # checked by M114 afterwards
         self.hub.publish({"type": "rig_moved", "counts": counts})
         return {"ok": True, "detail": f"at {counts}"}
 
     def shutter(self) -> dict:
+        """One bench shot: the shutter counter checks it fired once; its frame is owed to
+        the board and set aside (DATA/rejected/bench-*) before the next session or calibration."""
         settle_ms = round(self.rig.timing.settle_s * 1000)
-        shots = self._bench(lambda rig: rig.shoot(settle_ms))  # checked by the shutter counter
-        self.hub.publish({"type": "rig_shutter", "shots": shots})
-        return {"shots": shots, "lines": []}
+        box = {}
+
+        def shoot(rig) -> int:
+            box["shots"] = rig.shoot(settle_ms)
+            return 1  # one frame owed
+
+        self._bench("shutter", shoot, shoots=True)
+        self.hub.publish({"type": "rig_shutter", "shots": box["shots"]})
+        return {"shots": box["shots"], "lines": []}
 
     def light(self, on: bool) -> dict:
-        self._bench(lambda rig: rig.light(on))  # checked by the firmware's light report
-        self._light = on
+        self._bench("light", lambda rig: rig.light(on))  # checked by the firmware's light report
+        self.rig_seen["light"] = on
         self.hub.publish({"type": "rig_light", "on": on})
         return {"ok": True, "detail": f"light {'on' if on else 'off'}"}
 
-    # ------------------------------------------------------------------ calibrations
-    def _lend_board(self):
-        """The board for a calibration: (connect, camera folder); 409 while a session runs."""
-        with self._lock:
-            if self.session_running():
-                raise Conflict(f"session {self._session_id} is using the rig: a calibration waits for it to end")
-            if self._device is None:
-                raise Conflict("the daemon has no device open")
-            self._close_link()
-            return self._connect, self._device.frames_dir
-
     def sim_scene(self, scene: str) -> dict:
-        """What the simulated camera shows (the simulator's `scene` control command)."""
+        """What the simulated camera shows (the simulator's `scene` control command).
+        Refused while a session runs: its frames must show the sample it was planned for."""
         from btfrig.session.device import DeviceError
 
         if not isinstance(self._device, SimDevice):
             raise Conflict(f"the device is {self.device_name}, not a simulator: place the target by hand")
+        held = self.board.holder()
+        if held is not None and held.kind == "session":
+            raise Conflict(f"session {held.holder} is using the rig: the scene changes only between sessions")
         try:
             ack = self._device.control(f"scene {scene}")
         except DeviceError as exc:
@@ -224,167 +193,52 @@ class Daemon:
         self.hub.publish({"type": "sim_scene", "scene": ack.get("scene")})
         return {"ok": True, "detail": f"scene {' '.join(scene.split())}"}
 
-    # ------------------------------------------------------------------ sessions
+    def sim_fault(self, fault: str) -> dict:
+        """A fault of the simulated rig (the simulator's reset, stall, endstop, uart commands)."""
+        from btfrig.session.device import DeviceError
+
+        if not isinstance(self._device, SimDevice):
+            raise Conflict(f"the device is {self.device_name}, not a simulator: faults are only simulated")
+        try:
+            self._device.control(fault)
+        except DeviceError as exc:
+            raise BadField("fault", str(exc)) from None
+        self.hub.publish({"type": "sim_fault", "fault": " ".join(fault.split())})
+        return {"ok": True, "detail": " ".join(fault.split())}
+
+    # ------------------------------------------------------------------ sessions (btfrig.daemon.sessions)
     def session_running(self) -> bool:
-        engine = self._engine
-        return engine is not None and engine.state in RUNNING_STATES
+        return self.sessions.running_id() is not None
 
     def running_session_id(self) -> str | None:
-        return self._session_id if self.session_running() else None
+        return self.sessions.running_id()
 
     def datasets(self) -> list[Path]:
-        return sorted(p.parent for p in self.data_dir.glob("*/journal.jsonl"))
+        return self.sessions.datasets()
 
     def resumable(self) -> list[str]:
-        out = []
-        for root in self.datasets():
-            if root.name == self._session_id and self.session_running():
-                continue
-            records = read_journal(root / "journal.jsonl").records
-            stops = [r for r in records if r.get("type") == "stop"]
-            if not stops or stops[-1].get("exit_status") != "complete":
-                out.append(root.name)
-        return out
+        return self.sessions.resumable()
 
-    def create_session(self, plan_id: str, name: str | None) -> str:
-        with self._lock:
-            if self.session_running():
-                raise Conflict(f"session {self._session_id} is running: one session at a time")
-            try:
-                plan_path = self.plans.path(plan_id)
-                self.plans.load(plan_id)
-            except KeyError:
-                raise NotFound(f"no plan {plan_id!r}") from None
-            name = name or datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S") + "-" + plan_id.split("-")[0]
-            root = self.data_dir / name
-            if root.exists():
-                raise Conflict(f"dataset {name!r} exists already in {self.data_dir}: choose another name")
-            Dataset.create(root, plan_file=plan_path, rig_file=self.rig_path)
-            self.hub.publish({"type": "session_created", "session": name, "plan": plan_id})
-            return name
-
-    def _dataset(self, session_id: str) -> Dataset:
-        root = self.data_dir / session_id
-        if not (root / "journal.jsonl").exists() and not (root / "plan.yaml").exists():
-            raise NotFound(f"no session {session_id!r}")
-        return Dataset(root)
+    def create_session(self, plan_id: str, name: str | None, *, process: bool = False,
+                       calibration: str | None = None) -> str:
+        return self.sessions.create(plan_id, name, process=process, calibration=calibration)
 
     def start(self, session_id: str) -> None:
-        """Starts a created session, or resumes an unfinished one found in --data."""
-        with self._lock:
-            if self.session_running():
-                raise Conflict(f"session {self._session_id} is running: one session at a time")
-            if self.calibrations.running():
-                raise Conflict(f"calibration {self.calibrations.running()} is using the rig: finish or abort it first")
-            dataset = self._dataset(session_id)
-            if dataset.journal_path.exists():
-                dataset = Dataset.open(dataset.root)
-                if self._finished(dataset):
-                    raise Conflict(f"session {session_id} is complete; nothing to resume")
-            self._close_link()
-            engine = RunEngine(dataset, connect=self._connect,
-                               frames=WatchedFolder(self._device.frames_dir), device=self.spec,
-                               options=SessionOptions(**self.options.as_dict()))
-            self._engine, self._session_id = engine, session_id
-            self._done = {int(k.split(":")[1]) for k in dataset.state().stored if k.startswith("capture:")} \
-                if dataset.journal_path.exists() else set()
-            self._current, self._last_frame = None, None
-            self._unsubscribe = engine.subscribe(self._on_session_event)
-            engine.start()
-            threading.Thread(target=self._watch, args=(engine, session_id), name="session-watch", daemon=True).start()
-
-    def _watch(self, engine: RunEngine, session_id: str) -> None:
-        """After the engine's thread ends (its manifest written, the board let go of), one
-        `session_ended` event: a client that waits for it reads a settled dataset."""
-        state = engine.wait()
-        self.hub.publish({"type": "session_ended", "session": session_id, "state": state,
-                          "timing": dict(engine.timing), "captures": len(engine.plan.captures)})
-
-    @staticmethod
-    def _finished(dataset: Dataset) -> bool:
-        records = dataset.records()
-        stops = [r for r in records if r.get("type") == "stop"]
-        return bool(stops) and stops[-1].get("exit_status") == "complete"
-
-    def _engine_for(self, session_id: str) -> RunEngine:
-        if self._session_id != session_id or self._engine is None:
-            self._dataset(session_id)  # 404 when it does not exist at all
-            raise Conflict(f"session {session_id} is not running in this daemon: start it first")
-        return self._engine
+        self.sessions.command(session_id, "start")
 
     def pause(self, session_id: str) -> None:
-        self._engine_for(session_id).pause("operator")
+        self.sessions.command(session_id, "pause")
 
     def resume(self, session_id: str) -> None:
-        with self._lock:
-            if self._session_id == session_id and self._engine is not None and self._engine.state in RUNNING_STATES:
-                self._engine.resume()
-                return
-        self.start(session_id)  # a session left by an earlier daemon or a stopped engine
+        self.sessions.command(session_id, "resume")
 
     def abort(self, session_id: str) -> None:
-        self._engine_for(session_id).abort()
-
-    def _on_session_event(self, event: dict) -> None:
-        capture = event.get("capture")
-        kind = event.get("type")
-        if kind == "frame_stored" and event.get("shot", "").startswith("capture:"):
-            self._done.add(int(capture))
-            self._last_frame = (event.get("file") or "", capture)
-        elif kind in ("move", "at_pose", "shutter") and capture is not None:
-            self._current = int(capture)
-        if event.get("counts"):
-            self._pose = dict(event["counts"])
-        if kind == "light":
-            self._light = bool(event.get("on"))
-        elif kind == "invalidated":
-            for key in event.get("shots", []):
-                if key.startswith("capture:"):
-                    self._done.discard(int(key.split(":")[1]))
-        self.hub.publish({**event, "session": self._session_id})
-
-    def _session_pose(self) -> dict | None:
-        return self._pose
+        self.sessions.command(session_id, "abort")
 
     def session_state(self, session_id: str, *, with_captures: bool = True) -> dict:
-        dataset = self._dataset(session_id)
-        rig, plan = dataset.load()
-        captures = plan_captures(plan)
-        live = self._session_id == session_id and self._engine is not None
-        if live:
-            status = self._engine.status()
-            done = set(self._done)
-            state = status["state"]
-            fault = status.get("fault")
-            elapsed, eta = status.get("elapsed_s"), status.get("eta_s")
-            last = self._last_frame
-        else:
-            records = dataset.records() if dataset.journal_path.exists() else []
-            done = {int(r["shot"].split(":")[1]) for r in records
-                    if r.get("type") == "frame_stored" and str(r.get("shot", "")).startswith("capture:")}
-            stops = [r for r in records if r.get("type") == "stop"]
-            state = stops[-1].get("exit_status", "stopped") if stops else ("interrupted" if records else "created")
-            if state not in ("complete", "aborted", "failed") and records:
-                state = "interrupted" if not stops else state
-            fault_rec = next((r for r in reversed(records) if r.get("type") == "fault"), None)
-            fault = ({"code": fault_rec.get("code"), "message": fault_rec.get("message"), "todo": fault_rec.get("todo")}
-                     if fault_rec and state != "complete" else None)
-            elapsed = eta = None
-            stored = [r for r in records if r.get("type") == "frame_stored" and str(r.get("shot", "")).startswith("capture:")]
-            last = (stored[-1].get("file"), stored[-1].get("capture")) if stored else None
-        out = {
-            "id": session_id, "state": state, "scheme": plan.scheme, "done": len(done), "total": len(plan.captures),
-            "elapsed_s": elapsed, "eta_s": eta,
-            "fault": None if not fault else {"kind": fault.get("code") or "fault", "message": fault.get("message") or "",
-                                             "action": fault.get("todo") or ""},
-            "prompt": self.prompts.current(), "last_frame": last[0] if last else None, "last_frame_capture": last[1] if last else None,
-        }
-        if with_captures:
-            current = self._current if live else None
-            out["captures"] = [{"index": c["index"], "light": c["light"], "view": c["view"],
-                                "status": "done" if c["index"] in done else
-                                ("current" if c["index"] == current else "pending")} for c in captures]
-        return out
+        return self.sessions.session_state(session_id, with_captures=with_captures)
 
     def current_session(self) -> dict | None:
-        return self.session_state(self._session_id) if self._session_id else None
+        """The session this daemon runs, or ran last (its final state)."""
+        last = self.sessions.last_id()
+        return self.session_state(last) if last else None

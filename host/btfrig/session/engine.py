@@ -215,6 +215,12 @@ class RunEngine:
             self._abort_status = status
             self._wake.notify_all()
 
+    def stored_shots(self) -> dict[str, dict]:
+        """The shots stored now by this engine's replay of its journal (`SessionState`:
+        invalidated ones are not), each with its `frame_stored` record, oldest first."""
+        with self._lock:
+            return dict(self._state.stored)
+
     def status(self) -> dict:
         """A snapshot: state, counts, the current fault, the last frame, times."""
         with self._lock:

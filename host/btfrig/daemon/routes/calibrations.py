@@ -6,7 +6,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Request
 
 from ..files import check_name
-from ..models import Accepted, CalibrationRequest, CalibrationState, CurrentCalibration, SceneRequest
+from ..models import Accepted, CalibrationRequest, CalibrationState, CurrentCalibration, SceneRequest, SimFaultRequest
 
 CONFLICT = {409: {"description": "a session or another calibration is using the rig, or colour before flat"}}
 MISSING = {404: {"description": "no such calibration in this daemon"}}
@@ -44,10 +44,17 @@ def sim_router(write) -> APIRouter:
     r = APIRouter(tags=["simulator"])
 
     @r.post("/scene", response_model=Accepted, dependencies=write,
-            responses={409: {"description": "the device is not a simulator"}})
+            responses={409: {"description": "the device is not a simulator, or a session is using the rig"}})
     def scene(body: SceneRequest, request: Request) -> dict:
         """What the simulated camera shows: `charuco holder`, `white holder`, `dark`, `sample`…
         (docs/simulator.md); this is how a test or a demo places a calibration target."""
         return request.app.state.daemon.sim_scene(body.scene)
+
+    @r.post("/fault", response_model=Accepted, dependencies=write,
+            responses={409: {"description": "the device is not a simulator"}})
+    def fault(body: SimFaultRequest, request: Request) -> dict:
+        """A fault of the simulated rig, at any time (a session meets it as it would meet a
+        real one): `stall Y 0.02` loses 2 % of S2's steps, `reset` restarts the board..."""
+        return request.app.state.daemon.sim_fault(body.fault)
 
     return r

@@ -17,7 +17,8 @@ def router(read, write) -> APIRouter:
     @r.post("", response_model=SessionState, status_code=201, dependencies=write, responses={**CONFLICT, **MISSING})
     def create(body: SessionRequest, request: Request) -> dict:
         d = request.app.state.daemon
-        session_id = d.create_session(body.plan_id, body.name)
+        session_id = d.create_session(body.plan_id, body.name, process=body.process,
+                                      calibration=body.calibration)
         return d.session_state(session_id, with_captures=False)
 
     @r.get("", response_model=list[str], dependencies=read)
