@@ -29,7 +29,7 @@ from .plans import PlanStore
 from .prompts import PromptBoard
 from .sessions import Sessions
 
-__all__ = ["BadField", "Conflict", "Daemon", "NotFound"]
+__all__ = ["BadField", "Conflict", "Daemon", "NotFound"]  # the errors, for callers that took them from here
 
 
 class Daemon:

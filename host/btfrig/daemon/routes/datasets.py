@@ -9,7 +9,7 @@ from fastapi.responses import FileResponse
 
 from ..files import check_name, inside
 from ..models import DatasetInfo
-from ..service import NotFound
+from ..errors import NotFound
 from ..thumbnails import thumbnail_jpeg
 
 MISSING = {404: {"description": "no such dataset, capture or file"}}

@@ -7,7 +7,7 @@ from fastapi import APIRouter, Request, Response
 from ..files import check_name
 from ..models import PlanDetail, PlanInfo, PlanRequest
 from ..plans import plan_captures
-from ..service import NotFound
+from ..errors import NotFound
 
 
 def _load(request: Request, plan_id: str):
