@@ -35,9 +35,10 @@ def test_weights_sum_to_one_and_reproduce_the_captured_directions():
     images, weights = interp.weights(random_hemisphere(5000, 1), random_hemisphere(5000, 2))
     assert np.allclose(weights.sum(axis=1), 1.0, atol=1e-6)
     assert weights.min() >= 0
-    for row_images, row_weights in zip(images, weights):  # the images a pixel blends are distinct
-        used = row_images[row_weights > 0]
-        assert len(set(used.tolist())) == len(used)
+    # The images a pixel blends (weight > 0) are distinct: unused slots get unique negative labels.
+    labelled = np.where(weights > 0, images, -1 - np.arange(9)[None, :])
+    ordered = np.sort(labelled, axis=1)
+    assert not np.any(ordered[:, 1:] == ordered[:, :-1])
     # At a captured pair, all the weight is on that image.
     pick = np.array([0, 37, 250, 483])
     images, weights = interp.weights(unit_vectors(light[pick]), unit_vectors(view[pick]))

@@ -47,6 +47,8 @@ class HemisphereTriangulation:
             except QhullError:
                 self.tri = None  # all on one line: nearest only
         if self.tri is not None:
+            tr = self.tri.transform
+            self._transform = np.stack([tr[:, 0, 0], tr[:, 0, 1], tr[:, 1, 0], tr[:, 1, 1], tr[:, 2, 0], tr[:, 2, 1]])
             self._hull_edges = self.tri.convex_hull  # (E, 2) vertex pairs
             # Each hull edge's third vertex (of its one triangle): weight 0 in a clamped row.
             third = {}
@@ -57,23 +59,27 @@ class HemisphereTriangulation:
             lo, hi = self.points.min(0), self.points.max(0)
             self._lo, self._step = lo, np.maximum(hi - lo, 1e-9) / GRID
             self._grid = self._raster()
+            # Cells whose 3 x 3 neighbourhood no triangle touches are outside the hull: no search there.
+            import cv2
+
+            covered = (self._grid.reshape(GRID, GRID) >= 0).astype(np.uint8)
+            self._outside = cv2.dilate(covered, np.ones((3, 3), np.uint8)).ravel() == 0
         else:
             self._tree = cKDTree(self.points)
 
     def _raster(self) -> np.ndarray:
-        """(GRID², ) a triangle holding each grid cell's centre (-1: none), triangle by triangle."""
-        grid = np.full(GRID * GRID, -1, np.int32)
+        """(GRID², ) a triangle covering each grid cell (-1: none): the triangles filled into an image.
+
+        A cell on an edge may name either neighbour; `weights` checks every guess.
+        """
+        import cv2
+
+        grid = np.full((GRID, GRID), -1, np.int32)
+        scale = 16  # cv2's sub-pixel bits: corners to 1/16 of a cell
         for k, simplex in enumerate(self.tri.simplices):
-            corners = (self.points[simplex] - self._lo) / self._step - 0.5
-            x0, y0 = np.maximum(np.floor(corners.min(0)).astype(int), 0)
-            x1, y1 = np.minimum(np.ceil(corners.max(0)).astype(int), GRID - 1)
-            gy, gx = np.mgrid[y0:y1 + 1, x0:x1 + 1]
-            gx, gy = gx.ravel(), gy.ravel()
-            q = np.stack([gx + 0.5, gy + 0.5], 1) * self._step + self._lo
-            bary = self._barycentric(np.full(len(q), k), q)
-            inside = bary.min(axis=1) >= -1e-12
-            grid[gy[inside] * GRID + gx[inside]] = k
-        return grid
+            corners = np.round(((self.points[simplex] - self._lo) / self._step - 0.5) * scale).astype(np.int32)
+            cv2.fillConvexPoly(grid, corners, int(k), lineType=cv2.LINE_8, shift=4)
+        return grid.ravel()
 
     def weights(self, unit) -> tuple[np.ndarray, np.ndarray]:
         """(idx (P, 3) int32, w (P, 3) float32) for query directions (P, 3); rows sum to 1."""
@@ -87,28 +93,33 @@ class HemisphereTriangulation:
             return idx, w
         if self.use_grid:
             cell = np.clip(((q - self._lo) / self._step).astype(np.int64), 0, GRID - 1)
-            simplex = self._grid[cell[:, 1] * GRID + cell[:, 0]]
+            flat = cell[:, 1] * GRID + cell[:, 0]
+            simplex = self._grid[flat]
+            outside = self._outside[flat] | np.any((q < self._lo) | (q > self._lo + GRID * self._step), axis=1)
         else:
             simplex = self.tri.find_simplex(q).astype(np.int32)
+            outside = simplex < 0
         bary = self._barycentric(simplex, q)
-        wrong = (simplex < 0) | (bary.min(axis=1) < -1e-9)
-        if wrong.any():  # near an edge of the grid's guess, or outside the hull
+        wrong = ((simplex < 0) | (np.minimum(np.minimum(bary[:, 0], bary[:, 1]), bary[:, 2]) < -1e-9)) & ~outside
+        if wrong.any():  # near an edge of the grid's guess, or of the hull
             simplex[wrong] = self.tri.find_simplex(q[wrong])
             bary[wrong] = self._barycentric(simplex[wrong], q[wrong])
+        simplex[outside] = -1
         inside = simplex >= 0
         idx[inside] = self.tri.simplices[simplex[inside]]
         w[inside] = np.clip(bary[inside], 0.0, 1.0)
         outside = np.nonzero(~inside)[0]
         if outside.size:
             idx[outside], w[outside] = self._clamp_to_hull(q[outside])
-        w /= w.sum(axis=1, keepdims=True)
+        w /= (w[:, 0] + w[:, 1] + w[:, 2])[:, None]
         return idx, w
 
     def _barycentric(self, simplex: np.ndarray, q: np.ndarray) -> np.ndarray:
-        t = self.tri.transform[np.maximum(simplex, 0)]
-        d0, d1 = q[:, 0] - t[:, 2, 0], q[:, 1] - t[:, 2, 1]
-        b0 = t[:, 0, 0] * d0 + t[:, 0, 1] * d1
-        b1 = t[:, 1, 0] * d0 + t[:, 1, 1] * d1
+        s = np.maximum(simplex, 0)
+        t = self._transform  # (6, S): the affine maps of the triangles, one row per coefficient
+        d0, d1 = q[:, 0] - t[4, s], q[:, 1] - t[5, s]
+        b0 = t[0, s] * d0 + t[1, s] * d1
+        b1 = t[2, s] * d0 + t[3, s] * d1
         return np.stack([b0, b1, 1 - b0 - b1], axis=1)
 
     def _clamp_to_hull(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

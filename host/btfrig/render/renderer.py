@@ -73,6 +73,14 @@ def atlas(btf: BTF, i: int, layout: AtlasLayout) -> np.ndarray:
     return built
 
 
+def interpolator(btf: BTF) -> DirectionInterpolator:
+    """The BTF's direction interpolator, made once per BTF object (its directions never change)."""
+    found = getattr(btf, "_interpolator", None)
+    if found is None:
+        found = btf._interpolator = DirectionInterpolator(btf)
+    return found
+
+
 def render(btf: BTF, scene: Scene | None = None) -> Rendering:
     """Render `btf` on `scene` (default: the thesis's sphere section at 1920 × 1080).
 
@@ -88,41 +96,45 @@ def render(btf: BTF, scene: Scene | None = None) -> Rendering:
     samples = surface_samples(scene)
     layout = AtlasLayout.for_texture(btf.texture_shape)
     lit = np.nonzero(samples.irradiance > 0)[0]
-    images, weights = DirectionInterpolator(btf).weights(samples.light[lit], samples.view[lit])
+    images, weights = interpolator(btf).weights(samples.light[lit], samples.view[lit])
     lower, frac = level_taps(samples.lod[lit], layout.top_level)
     col, row = samples.col[lit], samples.row[lit]
     x0, y0 = layout.coordinates(col, row, lower)
-    x1, y1 = layout.coordinates(col, row, lower + 1) if layout.top_level else (x0, y0)
+    x1, y1 = layout.coordinates(col, row, np.minimum(lower + 1, layout.top_level))
 
-    # One tap per (pixel, image, level) with weight > 0: the lower level's, and the upper's where blended.
-    p, slot = np.nonzero(weights > 0)
-    w = weights[p, slot]
-    img = images[p, slot]
-    up = frac[p] > 0
-    tap_pixel = np.concatenate([p, p[up]])
-    tap_image = np.concatenate([img, img[up]])
-    tap_weight = np.concatenate([w * (1 - frac[p]), w[up] * frac[p[up]]])
-    tap_x = np.concatenate([x0[p], x1[p[up]]])
-    tap_y = np.concatenate([y0[p], y1[p[up]]])
-    del p, slot, w, img, up
-    key = tap_image.astype(np.int16 if len(btf) < 32768 else np.int32)
+    # Taps sorted by image: tap t is slot t % 9 of pixel t // 9. Each image's taps are one
+    # remap per mip level; the samples go back to (pixel, slot) order and are weighted there.
+    key = images.ravel().astype(np.int16 if len(btf) < 32768 else np.int32)
     order = np.argsort(key, kind="stable")  # a radix sort for 16-bit keys
-    tap_image, tap_x, tap_y = tap_image[order], tap_x[order], tap_y[order]
-    bounds = np.flatnonzero(np.diff(tap_image)) + 1
-    starts = np.concatenate([[0], bounds])
-    ends = np.concatenate([bounds, [len(tap_image)]])
-    samples_ = np.empty((len(tap_image), 3), np.float32)
+    pixel = order // 9
+    sorted_images = key[order]
+    bounds = np.flatnonzero(sorted_images[1:] != sorted_images[:-1]) + 1
+    starts, ends = np.concatenate([[0], bounds]), np.concatenate([bounds, [len(order)]])
+    used = weights.ravel()[order] > 0
+    tx0, ty0, tx1, ty1 = x0[pixel], y0[pixel], x1[pixel], y1[pixel]
+    s0 = np.zeros((len(order), 3), np.float32)
+    s1 = np.zeros((len(order), 3), np.float32)
+    images_used = 0
     for a, b in zip(starts.tolist(), ends.tolist()):
-        lookup(atlas(btf, int(tap_image[a]), layout), tap_x[a:b], tap_y[a:b], out=samples_[a:b])
-    samples_ *= tap_weight[order][:, None]
-    pix = tap_pixel[order]
-    total = np.stack([np.bincount(pix, weights=samples_[:, c], minlength=len(lit)) for c in range(3)], axis=1)
+        if not used[a:b].any():
+            continue  # only zero weights: the image is not read
+        images_used += 1
+        tex = atlas(btf, int(sorted_images[a]), layout)
+        lookup(tex, tx0[a:b], ty0[a:b], out=s0[a:b])
+        lookup(tex, tx1[a:b], ty1[a:b], out=s1[a:b])
+    del tx0, ty0, tx1, ty1, pixel
+    unsorted = np.empty_like(s0)
+    unsorted[order] = s0
+    low = np.einsum("pk,pkc->pc", weights, unsorted.reshape(-1, 9, 3))
+    unsorted[order] = s1
+    high = np.einsum("pk,pkc->pc", weights, unsorted.reshape(-1, 9, 3))
+    total = low + frac[:, None] * (high - low)
 
     h, w_ = samples.shape
     radiance = np.zeros((h * w_, 3), np.float32)
     radiance[samples.pixels[lit]] = (np.pi * samples.irradiance[lit, None] * total).astype(np.float32)
     irradiance = np.zeros(h * w_, np.float32)
     irradiance[samples.pixels] = samples.irradiance
-    stats = {"pixels": int(len(samples.pixels)), "lit": int(len(lit)), "taps": int(len(tap_image)),
-             "images_used": int(len(starts)), "texture_scale": samples.texture_scale}
+    stats = {"pixels": int(len(samples.pixels)), "lit": int(len(lit)), "taps": int(len(order)),
+             "images_used": images_used, "texture_scale": samples.texture_scale}
     return Rendering(radiance.reshape(h, w_, 3), samples.mask, scene, irradiance.reshape(h, w_), stats)
