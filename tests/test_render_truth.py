@@ -96,3 +96,30 @@ def test_btfrig_sim_truth_writes_a_new_folder_and_refuses_an_existing_one(tmp_pa
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert again.returncode == 1 and again.stderr.count("\n") == 1 and "exists" in again.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t"]  # no partial folder left behind
+
+
+def test_our_ubo2003_export_of_a_dataset_reads_back_as_the_same_btf(tmp_path):
+    """Round trip: a truth folder in a plan's capture order, exported by processing, read by the renderer."""
+    from btfrig.planning.plan_file import load_plan
+    from btfrig.processing.exports import export_ubo2003, srgb8
+    from tests.processing_sim import make_plan
+
+    folder = tmp_path / "plan"
+    folder.mkdir()
+    plan_file = make_plan(folder, "filipA:filipA")
+    requested = np.array([c.requested.as_tuple() for c in load_plan(plan_file).captures])
+    truth = write_truth(tmp_path / "truth", requested, size=32)
+    (truth / "plan.yaml").write_bytes(plan_file.read_bytes())
+    export_ubo2003(truth, tmp_path / "ubo.zip")
+    original, exported = open_btf(truth), open_btf(tmp_path / "ubo.zip")
+    assert len(exported) == len(original) == 121
+    # The zip names the requested angles in integer degrees; match the images by them.
+    key = {tuple(np.round(np.hstack(p)).astype(int) % [1000, 360, 1000, 360]): k for k, p in enumerate(original.pairs())}
+    for k in (0, 40, 120):
+        j = key[tuple(np.round(np.hstack(exported.pairs()[k])).astype(int))]
+        a, b = srgb8(original.image(j)).astype(float), srgb8(exported.image(k)).astype(float)
+        # 8-bit sRGB JPEG (quality 95) of π·BTF: a few code values; JPEG rings at the shadowed grooves ...
+        assert np.abs(a - b).mean() < 6.0
+        # ... far less than between two different captures.
+        other = srgb8(original.image((j + len(original) // 2) % len(original))).astype(float)
+        assert np.abs(other - b).mean() > 2 * np.abs(a - b).mean()
