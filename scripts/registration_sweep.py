@@ -24,6 +24,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from btfrig.atomic_file import write_atomic  # noqa: E402
 from btfrig.planning.kinematics import angles, sample_rotation  # noqa: E402
 from btfrig.planning.plan_file import load_plan  # noqa: E402
 from btfrig.processing.accuracy import registration_error_texels, texture_psnr  # noqa: E402
@@ -90,7 +91,7 @@ def main(argv: list[str]) -> int:
         rows.append(row)
         print(json.dumps(row), flush=True)
     if out_json:
-        Path(out_json).write_text(json.dumps(rows, indent=1))
+        write_atomic(Path(out_json), json.dumps(rows, indent=1).encode())
     return 0
 
 

@@ -6,6 +6,7 @@ Uses scikit-image's bundled `grass.png` (a texture, like the thesis's fabrics).
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import cv2
@@ -16,6 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from skimage import data  # noqa: E402
 
+from btfrig.atomic_file import write_atomic  # noqa: E402
 from btfrig.iqm import cw_ssim, ssim  # noqa: E402
 from btfrig.iqm.maps import save_map  # noqa: E402
 
@@ -50,8 +52,10 @@ def main() -> None:
         for ax in row:
             ax.set_axis_off()
     fig.colorbar(shown, ax=axes[:, 1:], shrink=0.6, label="index")
-    fig.savefig(HERE / "iqm-ssim-cw-ssim.png", dpi=80)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=80)
     plt.close(fig)
+    write_atomic(HERE / "iqm-ssim-cw-ssim.png", buffer.getvalue())  # never half a figure under docs/
 
     # What `btfrig iqm compare ref.png test.png --metric ssim --map m.png` writes.
     test = cases["JPEG, quality 15"]

@@ -6,6 +6,7 @@ Drawn with btfrig's own kinematics, so the figure shows what the code does.
 
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 
@@ -15,6 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from btfrig.atomic_file import write_atomic  # noqa: E402
 from btfrig.planning import kinematics as k  # noqa: E402
 from btfrig.rig import load_rig  # noqa: E402
 
@@ -88,7 +90,10 @@ def main() -> None:
     world_panel(fig.add_subplot(1, 2, 1, projection="3d"), rig, pose)
     sample_panel(fig.add_subplot(1, 2, 2, projection="3d"), rig, pose)
     fig.tight_layout()
-    fig.savefig(OUT, dpi=110)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
+    plt.close(fig)
+    write_atomic(OUT, buffer.getvalue())  # a reader of docs/ never sees half a figure
     print(OUT)
 
 
