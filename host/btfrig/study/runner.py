@@ -1,0 +1,281 @@
+"""`run_study`: the pre-scan and its reduced databases rendered and judged (thesis §5.2, §5.4).
+
+1. Open the pre-scan (a processed dataset or a ground truth of the same layout) and the
+   rig file it was captured with (the dataset's own rig.yaml; else the given or the
+   default rig), and plan the pre-scan's product and each reduction on that rig: the
+   plans give the achieved direction pairs each database would have, and its
+   acquisition time by the plan model (`btfrig.planning.planner.build_plan`).
+2. Refuse what cannot be judged, before anything is rendered or written: a report
+   folder that exists, a pre-scan too sparse for a reduction, a scene that misses the
+   sample.
+3. Render the pre-scan and each reduction with the same scene; compare each with the
+   pre-scan's render (`compare.compare`). With a ground truth, render it too and compare
+   every database with it.
+4. Choose: the smallest database whose VDP share stays under the threshold
+   (`choose`), and write the report (`report.write_report`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from btfrig.errors import BtfrigError
+
+from .candidates import CANDIDATES, MATCH_TOLERANCE_DEG, PRESCAN_PRODUCT, Candidate, StudyError, check_prescan, derive, planned_pairs
+from .compare import compare, displayed, exposure_for
+
+# The default threshold on the VDP share (docs/study.md, "The threshold"): the thesis
+# judged figure 5.9 by eye as "no significant perceivable difference" and states no
+# number; 1 % of the surface's pixels seen with P > 0.75 is our reading of it.
+DEFAULT_THRESHOLD = 0.01
+# A scene whose surface fills less of the frame than this judges too few pixels.
+MIN_SURFACE_SHARE = 0.01
+
+Progress = Callable[[str, int, int], None]  # (what is being done, steps done, steps in all)
+
+
+@dataclass
+class Database:
+    """One database of the study and its figures."""
+
+    name: str
+    product: str
+    light_scheme: str
+    view_scheme: str
+    texture_shape: tuple[int, int]
+    captures: int
+    captured: int
+    reconstructed: int
+    acquisition_time_s: float
+    saved_time_s: float = 0.0
+    figures: dict = field(default_factory=dict)        # against the pre-scan's render
+    truth_figures: dict | None = None                  # against the ground truth's render
+    passes: bool | None = None
+    texels: int = 0
+
+    def as_dict(self) -> dict:
+        return {"name": self.name, "product": self.product, "light_scheme": self.light_scheme,
+                "view_scheme": self.view_scheme, "texture_shape": list(self.texture_shape), "captures": self.captures,
+                "captured": self.captured, "reconstructed": self.reconstructed, "texels": self.texels,
+                "acquisition_time_s": round(self.acquisition_time_s, 3), "saved_time_s": round(self.saved_time_s, 3),
+                "figures": self.figures, "truth_figures": self.truth_figures, "passes": self.passes}
+
+
+@dataclass
+class StudyResult:
+    """Everything the report shows: the databases, the chosen one, the pictures."""
+
+    dataset: str
+    scene: dict
+    threshold: float
+    tolerance_deg: float
+    databases: list[Database]
+    chosen: str
+    renders: dict[str, np.ndarray]            # name -> displayed uint8 (H, W, 3)
+    probability_maps: dict[str, np.ndarray]   # name -> VDP float32 (H, W) against the pre-scan
+    truth_maps: dict[str, np.ndarray]         # name -> VDP float32 (H, W) against the truth
+    mask: np.ndarray
+    timings_s: dict[str, float]
+    truth: str | None = None
+    rig: str = ""
+
+    def chosen_database(self) -> Database:
+        return next(d for d in self.databases if d.name == self.chosen)
+
+
+def choose(databases: list[Database], threshold: float) -> str:
+    """The smallest database (fewest texels, then least acquisition time) whose VDP share
+    stays under `threshold`; the pre-scan itself (the first) when none does.
+
+    Examples
+    --------
+    >>> full = Database("BTF", "azari22:azari22", "azari22", "azari22", (256, 256), 484, 484, 0, 3600.0)
+    >>> a = Database("BTF-A", "btf-a", "filipA", "filipA", (256, 256), 121, 100, 21, 900.0)
+    >>> for d, share in ((full, 0.0), (a, 0.004)):
+    ...     d.texels, d.figures = d.captures * 256 * 256, {"vdp_p75_share": share}
+    >>> choose([full, a], 0.01), choose([full, a], 0.001)
+    ('BTF-A', 'BTF')
+    """
+    for d in databases:
+        d.passes = bool(d.figures.get("vdp_p75_share", np.inf) < threshold) if d is not databases[0] else True
+    passing = [d for d in databases if d.passes]
+    return min(passing, key=lambda d: (d.texels, d.acquisition_time_s)).name
+
+
+def _quiet(step: str, done: int, total: int) -> None:
+    pass
+
+
+def _open(path: Path, what: str):
+    from btfrig.render.btf import open_btf
+
+    try:
+        return open_btf(path)
+    except BtfrigError as exc:
+        raise StudyError(f"{what} {path}: {' '.join(str(exc).split())}") from None
+    except (OSError, ValueError, KeyError) as exc:
+        raise StudyError(f"{what} {path}: cannot be read as a BTF ({type(exc).__name__}: {exc})") from None
+
+
+def _rig(dataset: Path, rig_path: str | Path | None):
+    from btfrig.rig import load_rig
+
+    own = dataset / "rig.yaml" if dataset is not None else None
+    return load_rig(own if own is not None and own.is_file() and rig_path is None else rig_path)
+
+
+def _scene(scene):
+    from btfrig.render.scene import Scene, load_scene
+
+    if scene is None or scene == "sphere":
+        return Scene.sphere()
+    if scene == "patch":
+        return Scene.patch()
+    if isinstance(scene, (str, Path)):
+        return load_scene(scene)
+    return scene
+
+
+def run_study(dataset: str | Path, *, scene=None, threshold: float = DEFAULT_THRESHOLD, out: str | Path | None = None,
+              truth: str | Path | None = None, rig: str | Path | None = None,
+              tolerance_deg: float = MATCH_TOLERANCE_DEG, candidates: tuple[Candidate, ...] = CANDIDATES,
+              progress: Progress | None = None, write: bool = True) -> StudyResult:
+    """Run the sampling study on a pre-scan and write its report.
+
+    Parameters
+    ----------
+    dataset : path
+        The pre-scan: a processed dataset (textures.zarr) or a ground truth of that layout,
+        best captured as azari22:azari22.
+    scene : "sphere", "patch", a scene file or a `btfrig.render.scene.Scene`, keyword-only
+        Default the thesis's section of a sphere at 1920 × 1080.
+    threshold : float, keyword-only
+        The largest VDP share (P > 0.75, surface pixels) a reduction may show; default
+        `DEFAULT_THRESHOLD`.
+    out : path, keyword-only
+        The report folder; it must not exist. Default DATASET/study.
+    truth : path, keyword-only
+        A dense ground truth of the same fabric: every database is also compared with it.
+    rig : path, keyword-only
+        The rig file for the plans when the dataset carries none (a ground truth).
+    progress : callable(step, done, total), keyword-only
+
+    Returns
+    -------
+    StudyResult
+
+    References
+    ----------
+    Azari, B. (2018). PhD thesis, §5.2 and §5.4, table 5.3 and figure 5.9.
+    """
+    from btfrig.planning.planner import build_plan
+    from btfrig.render import render
+
+    from .report import check_out, write_report
+
+    progress = progress or _quiet
+    in_memory = hasattr(dataset, "light_dirs")  # a BTF already open (tests, the daemon's search)
+    if in_memory and out is None and write:
+        raise StudyError("a study of a BTF in memory needs an explicit report folder (out=...)")
+    out = Path(out) if out is not None else Path(dataset) / "study"
+    if not 0 < threshold < 1:
+        raise StudyError(f"--threshold {threshold}: the VDP share threshold is a fraction between 0 and 1")
+    if write:
+        check_out(out)
+    timings: dict[str, float] = {}
+    started = time.perf_counter()
+    total = 3 + 2 * len(candidates) + (1 + len(candidates) + 1 if truth else 0)
+    step = 0
+
+    def advance(what: str) -> None:
+        nonlocal step
+        progress(what, step, total)
+        step += 1
+
+    advance("planning")
+    prescan = dataset if in_memory else _open(Path(dataset), "pre-scan")
+    truth_btf = None if truth is None else truth if hasattr(truth, "light_dirs") else _open(Path(truth), "ground truth")
+    the_rig = _rig(None if in_memory else Path(dataset), rig)
+    the_scene = _scene(scene)
+    plans = {p: build_plan(the_rig, p) for p in [PRESCAN_PRODUCT, *[c.product for c in candidates]]}
+    wanted = {c.name: planned_pairs(plans[c.product]) for c in candidates}
+    for c in candidates:
+        check_prescan(prescan, *wanted[c.name], name=c.name, tolerance_deg=tolerance_deg)
+        if c.texture_factor > 1 and min(prescan.texture_shape) // c.texture_factor < 16:
+            raise StudyError(f"the pre-scan's textures are {prescan.texture_shape[0]}×{prescan.texture_shape[1]}; "
+                             f"{c.name} divides them by {c.texture_factor}, leaving fewer than 16 texels a side")
+    timings["plan_s"] = time.perf_counter() - started
+
+    advance("rendering the pre-scan")
+    t0 = time.perf_counter()
+    reference = render(prescan, the_scene)
+    mask = np.asarray(reference.mask, bool)
+    if mask.mean() < MIN_SURFACE_SHARE:
+        raise StudyError(f"the scene misses the sample: {mask.mean():.2%} of its {mask.shape[1]}×{mask.shape[0]} "
+                         f"pixels show the surface (at least {MIN_SURFACE_SHARE:.0%} needed); aim the camera at it")
+    exposure = exposure_for(reference.radiance, mask)
+    renders = {"BTF": displayed(reference.radiance, exposure)}
+    timings["render_s"] = time.perf_counter() - t0
+    prescan_plan = plans[PRESCAN_PRODUCT]
+    full = Database("BTF", PRESCAN_PRODUCT, prescan_plan.light_scheme, prescan_plan.view_scheme,
+                    tuple(prescan.texture_shape), len(prescan.light_dirs), len(prescan.light_dirs), 0,
+                    prescan_plan.total_time_s, figures={"vdp_p75_share": 0.0, "vdp_p95_share": 0.0,
+                                                       "vabiqm_p75_share": 0.0, "ssim": 1.0})
+    databases = [full]
+    maps: dict[str, np.ndarray] = {}
+    timings["derive_s"] = timings["compare_s"] = 0.0
+    for c in candidates:
+        advance(f"rendering {c.name}")
+        t0 = time.perf_counter()
+        btf, match = derive(prescan, *wanted[c.name], texture_factor=c.texture_factor, tolerance_deg=tolerance_deg)
+        timings["derive_s"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        renders[c.name] = displayed(render(btf, the_scene).radiance, exposure)
+        timings["render_s"] += time.perf_counter() - t0
+        advance(f"comparing {c.name}")
+        t0 = time.perf_counter()
+        result = compare(renders["BTF"], renders[c.name], mask)
+        timings["compare_s"] += time.perf_counter() - t0
+        plan = plans[c.product]
+        databases.append(Database(c.name, c.product, plan.light_scheme, plan.view_scheme, tuple(btf.texture_shape),
+                                  len(plan.captures), match.captured, match.reconstructed, plan.total_time_s,
+                                  prescan_plan.total_time_s - plan.total_time_s, figures=result.figures()))
+        maps[c.name] = result.probability_map
+    for d in databases:
+        d.texels = d.captures * int(np.prod(d.texture_shape))
+
+    truth_maps: dict[str, np.ndarray] = {}
+    if truth_btf is not None:
+        advance("rendering the ground truth")
+        t0 = time.perf_counter()
+        truth_render = render(truth_btf, the_scene)
+        truth_mask = np.asarray(truth_render.mask, bool)
+        renders["truth"] = displayed(truth_render.radiance, exposure)
+        timings["render_s"] += time.perf_counter() - t0
+        for d in databases:
+            advance(f"comparing {d.name} with the ground truth")
+            t0 = time.perf_counter()
+            result = compare(renders["truth"], renders[d.name], truth_mask & mask)
+            d.truth_figures = result.figures()
+            truth_maps[d.name] = result.probability_map
+            timings["compare_s"] += time.perf_counter() - t0
+
+    chosen = choose(databases, threshold)
+    result = StudyResult("(in memory)" if in_memory else str(dataset), the_scene.model_dump(mode="json"), threshold,
+                         tolerance_deg, databases, chosen, renders, maps, truth_maps, mask, timings,
+                         None if truth is None else "(in memory)" if hasattr(truth, "light_dirs") else str(truth),
+                         str(the_rig.path))
+    advance("writing the report")
+    timings["total_s"] = time.perf_counter() - started
+    if write:
+        t0 = time.perf_counter()
+        write_report(result, out)
+        timings["report_s"] = time.perf_counter() - t0
+    timings["total_s"] = time.perf_counter() - started
+    progress("done", total, total)
+    return result
