@@ -25,7 +25,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--calibration", type=Path, default=None, metavar="DIR", help="calibration directory (default: the one used last time)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask distributed scheduler, e.g. tcp://10.0.0.5:8786")
     p.add_argument("--workers", type=int, default=None, help="local process pool size (default: CPU count)")
-    p.add_argument("--size", type=int, default=1024, help="normtexture side in texels (default 1024)")
+    p.add_argument("--size", type=int, default=None,
+                   help="normtexture side in texels (default: as the plan asks, else 1024)")
+    p.add_argument("--tile-size", type=int, default=None,
+                   help="side of the tileable crop in texels (default: as the plan asks, else 256)")
     p.add_argument("--follow", action="store_true", help="keep processing while the session captures, until it stops")
     p.add_argument("--feed", action="store_true",
                    help="(for `btfrig session run --process`) look again at each line on stdin, end at its EOF; "
@@ -83,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         with shown:
             summary = process_dataset(args.dataset, args.calibration, scheduler=args.scheduler, workers=args.workers,
-                                      size=args.size, follow=args.follow, progress=update, wake=wake,
+                                      size=args.size, tile_size=args.tile_size, follow=args.follow, progress=update, wake=wake,
                                       on_calibration=on_calibration)
     except BtfrigError as exc:  # a calibration or dataset it cannot use: one line, not a traceback
         print(f"btfrig process: error: {' '.join(str(exc).split())}", file=sys.stderr)

@@ -98,6 +98,16 @@ class Dropped(_Model):
     detail: str
 
 
+class Processing(_Model):
+    """How the dataset's frames are to be processed, when the plan asks for other than
+    the default (`btfrig process`'s --size 1024, tiles of 256): the sampling study's
+    BTF-R halves the texture resolution (docs/study.md)."""
+
+    size: Annotated[int, Field(strict=True, ge=16, le=16384)]  # normtexture side, texels
+    tile_size: Annotated[int, Field(strict=True, ge=16, le=16384)]  # the tileable crop's side
+    reason: Annotated[str, Field(max_length=2000)] = ""
+
+
 class Plan(_Model):
     format: Literal["btfrig-plan/1"] = PLAN_FORMAT
     rig_name: str
@@ -120,6 +130,7 @@ class Plan(_Model):
     total_time_s: float  # motion + capture
     max_angle_error_deg: float
     angle_error_bound_deg: float  # what half a microstep per joint allows
+    processing: Processing | None = None  # absent: the processing defaults
 
     _path: Path | None = PrivateAttr(default=None)  # the file load_plan read, for error messages
 
@@ -165,9 +176,18 @@ class Plan(_Model):
 
     def content_sha256(self) -> str:
         """SHA-256 (hex) of the plan's content: every key but `plan_sha256`, canonical JSON."""
-        content = self.model_dump(mode="json", exclude={"plan_sha256"})
+        content = self.dumped()
+        del content["plan_sha256"]
         text = json.dumps(content, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+    def dumped(self) -> dict:
+        """The plan as JSON data; without `processing` when it is absent, so a plan that
+        asks nothing of processing is the same file (and hash) as before that key."""
+        content = self.model_dump(mode="json")
+        if content.get("processing") is None:
+            content.pop("processing", None)
+        return content
 
     def stamped(self) -> "Plan":
         """This plan with `plan_sha256` set to its content's hash."""
@@ -215,7 +235,7 @@ def save_plan(plan: Plan, path: str | Path) -> None:
     module, which for the full Bonn set is a hundred times faster than PyYAML.
     """
     plan.stamped()
-    write_atomic(path, dump_json_yaml(plan.model_dump(mode="json")).encode(), parents=True)
+    write_atomic(path, dump_json_yaml(plan.dumped()).encode(), parents=True)
 
 
 def load_plan(path: str | Path) -> Plan:

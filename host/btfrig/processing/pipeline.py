@@ -174,14 +174,25 @@ class _Executor:
             self.pool.shutdown()
 
 
+DEFAULT_SIZE, DEFAULT_TILE_SIZE = 1024, 256
+
+
+def texture_sizes(plan, size: int | None, tile_size: int | None) -> tuple[int, int]:
+    """The normtexture and tile sides: as given, else as the plan asks (`Plan.processing`,
+    set by `btfrig plan --from-study` for BTF-R), else 1024 and 256."""
+    asked = plan.processing
+    return (size if size is not None else asked.size if asked else DEFAULT_SIZE,
+            tile_size if tile_size is not None else asked.tile_size if asked else DEFAULT_TILE_SIZE)
+
+
 def process_dataset(
     dataset: str | Path,
     calibration: str | Path | None = None,
     *,
     scheduler: str | None = None,
     workers: int | None = None,
-    size: int = 1024,
-    tile_size: int = 256,
+    size: int | None = None,
+    tile_size: int | None = None,
     follow: bool = False,
     poll_s: float = 1.0,
     progress: Callable[[int, int], None] | None = None,
@@ -199,6 +210,9 @@ def process_dataset(
         Address of a Dask distributed scheduler; default a local process pool.
     workers : int, keyword-only
         Local pool size (default: the CPU count).
+    size, tile_size : int, keyword-only
+        Normtexture and tile side in texels; default what the plan asks
+        (`texture_sizes`), else 1024 and 256.
     follow : bool, keyword-only
         Keep going until the session has stopped (process frames as they are stored).
     progress : callable(done, total), keyword-only
@@ -216,6 +230,7 @@ def process_dataset(
     summary = RunSummary()
     try:
         ds, rig, plan, state, stopped = _session(root)
+        size, tile_size = texture_sizes(plan, size, tile_size)
         dark, dark_files = _session_dark(ds, state)
         if dark is None:
             dark = cal.dark
@@ -274,6 +289,7 @@ def process_dataset(
                 else:
                     time.sleep(poll_s)
                 ds, rig, plan, state, stopped = _session(root)
+        size, tile_size = texture_sizes(plan, size, tile_size)
         finally:
             executor.close()
         final = _processing_state(root)
