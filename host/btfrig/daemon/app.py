@@ -20,9 +20,10 @@ import btfrig
 from btfrig.errors import BtfrigError, ConfigError
 
 from .auth import TokenGuard
-from .routes import calibrations, datasets, events, meta, plans, rig, sessions
+from .routes import calibrations, datasets, events, meta, plans, rig, sessions, studies
 from .models import Problem
 from .service import Conflict, Daemon, NotFound
+from .studies import Studies
 
 API_VERSION = "1"
 
@@ -50,6 +51,7 @@ def create_app(daemon: Daemon, token: str) -> FastAPI:
                   openapi_url="/api/openapi.json", docs_url="/api/docs", redoc_url=None)
     app.state.daemon = daemon
     app.state.guard = guard
+    app.state.studies = Studies(data_dir=daemon.data_dir, hub=daemon.hub)
     read = [Depends(guard.local_reads)]
     write = [Depends(guard.require_token)]
     app.include_router(meta.router(read), prefix="/api")
@@ -61,6 +63,7 @@ def create_app(daemon: Daemon, token: str) -> FastAPI:
     app.include_router(calibrations.sim_router(write), prefix="/api/sim")
     app.include_router(datasets.router(read), prefix="/api/datasets")
     app.include_router(events.router(read), prefix="/api/events")
+    app.include_router(studies.router(read, write), prefix="/api/studies")
 
     static = resources.files("btfrig.daemon") / "static"
     app.mount("/static", StaticFiles(directory=str(static)), name="static")
