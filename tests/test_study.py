@@ -32,18 +32,32 @@ def prescan():
     return truth_btf("azari22:azari22", size=128)
 
 
+# Beside the thesis's four, the databases of the known answers: the pre-scan itself, a
+# quarter of its texture resolution (BTF-R is the half), and filipA views with all the
+# azari22 lights (between BTF-A's filipA lights and the pre-scan's).
+SAME = Candidate("same", "azari22:azari22")
+QUARTER = Candidate("quarter", "azari22:azari22", 4)
+LIGHTS_22_VIEWS_A = Candidate("22×A", "azari22:filipA")
+
+
 @pytest.fixture(scope="module")
 def study(prescan, tmp_path_factory):
     out = tmp_path_factory.mktemp("study") / "report"
-    return run_study(prescan, scene=small_scene(), out=out), out
+    result = run_study(prescan, scene=small_scene(), out=out,
+                       candidates=(*CANDIDATES, SAME, QUARTER, LIGHTS_22_VIEWS_A))
+    return result, out
+
+
+def figures(result, name: str) -> dict:
+    return next(d for d in result.databases if d.name == name).figures
 
 
 def test_reductions_hold_what_the_prescan_holds_and_reconstruct_the_rest(study):
     result, _ = study
     by_name = {d.name: d for d in result.databases}
-    assert [d.name for d in result.databases] == ["BTF", "BTF-A", "BTF-B", "BTF-C", "BTF-R"]
-    # filipA's 60° ring at φ 180° is no azari22 direction: 11 + 11 light/view pairs with
-    # it are interpolated, the other 10 × 10 are the pre-scan's own images.
+    assert [d.name for d in result.databases][:5] == ["BTF", "BTF-A", "BTF-B", "BTF-C", "BTF-R"]
+    # filipA's 60° ring at φ 180° is no azari22 direction: the pairs with it are
+    # interpolated, the others are the pre-scan's own images.
     a = by_name["BTF-A"]
     assert (a.captures, a.captured + a.reconstructed) == (121, 121)
     assert a.captured >= 90 and a.reconstructed >= 21
@@ -67,45 +81,40 @@ def test_acquisition_times_come_from_the_plan_model(study):
     from btfrig.rig import load_rig
 
     result, _ = study
-    rig = load_rig(None)
-    full = build_plan(rig, "azari22:azari22").total_time_s
-    for d in result.databases[1:]:
-        plan = build_plan(rig, d.product)
-        assert d.acquisition_time_s == pytest.approx(plan.total_time_s)
-        assert d.saved_time_s == pytest.approx(full - plan.total_time_s)
-    assert {d.name: d.saved_time_s > 0 for d in result.databases[1:]} == {
-        "BTF-A": True, "BTF-B": True, "BTF-C": True, "BTF-R": False}
+    by_name = {d.name: d for d in result.databases}
+    full = build_plan(load_rig(None), "azari22:azari22").total_time_s
+    a = build_plan(load_rig(None), "btf-a").total_time_s
+    assert by_name["BTF"].acquisition_time_s == pytest.approx(full)
+    assert by_name["BTF-A"].acquisition_time_s == pytest.approx(a)
+    assert by_name["BTF-A"].saved_time_s == pytest.approx(full - a)
+    assert 0.2 < a / full < 0.35  # the thesis: scheme A takes about a quarter (26 %) of the time
+    assert by_name["BTF-R"].saved_time_s == 0.0  # the same captures; only the textures are smaller
+    assert by_name["BTF-B"].saved_time_s > 0 and by_name["BTF-C"].saved_time_s > 0
 
 
-def test_the_prescan_against_itself_shows_nothing(prescan, tmp_path):
-    same = Candidate("BTF-same", "azari22:azari22")
-    result = run_study(prescan, scene=small_scene(), out=tmp_path / "r", candidates=(same,))
-    d = result.databases[1]
-    assert (d.captured, d.reconstructed) == (484, 0)
-    assert d.figures["vdp_p75_share"] == 0.0
-    assert d.figures["vabiqm_p75_share"] == 0.0
-    assert d.figures["ssim"] == pytest.approx(1.0, abs=1e-9)
+def test_the_prescan_against_itself_shows_nothing(study):
+    result, _ = study
+    same = next(d for d in result.databases if d.name == "same")
+    assert (same.captured, same.reconstructed) == (484, 0)
+    assert same.figures == {"vdp_p75_share": 0.0, "vdp_p95_share": 0.0, "vabiqm_p75_share": 0.0, "ssim": 1.0}
 
 
-def test_halving_the_texture_shows_less_than_quartering_it(prescan, tmp_path):
-    half = Candidate("half", "azari22:azari22", 2)
-    quarter = Candidate("quarter", "azari22:azari22", 4)
-    result = run_study(prescan, scene=small_scene(), out=tmp_path / "r", candidates=(half, quarter))
-    h, q = result.databases[1].figures, result.databases[2].figures
-    assert q["vdp_p75_share"] > 0.0
-    assert h["vdp_p75_share"] < q["vdp_p75_share"]
-    assert h["ssim"] > q["ssim"]
+def test_halving_the_texture_shows_less_than_quartering_it(study):
+    result, _ = study
+    half, quarter = figures(result, "BTF-R"), figures(result, "quarter")
+    assert quarter["vdp_p75_share"] > 0.0
+    assert half["vdp_p75_share"] < quarter["vdp_p75_share"]
+    assert half["ssim"] > quarter["ssim"]
 
 
-def test_keeping_more_directions_of_the_same_set_never_scores_worse(prescan, tmp_path):
-    # filipA lights ⊂ azari22 lights, with the same filipA views; then all azari22 views.
-    nested = (Candidate("A×A", "filipA:filipA"), Candidate("22×A", "azari22:filipA"),
-              Candidate("22×22", "azari22:azari22"))
-    result = run_study(prescan, scene=small_scene(), out=tmp_path / "r", candidates=nested)
-    shares = [d.figures["vdp_p75_share"] for d in result.databases[1:]]
-    ssims = [d.figures["ssim"] for d in result.databases[1:]]
+def test_keeping_more_directions_of_the_same_set_never_scores_worse(study):
+    # filipA lights ⊂ azari22 lights, both with filipA views; then every azari22 view.
+    result, _ = study
+    nested = [figures(result, n) for n in ("BTF-A", "22×A", "same")]
+    shares = [f["vdp_p75_share"] for f in nested]
+    ssims = [f["ssim"] for f in nested]
     assert shares[0] >= shares[1] >= shares[2] == 0.0
-    assert ssims[0] <= ssims[1] <= ssims[2]
+    assert ssims[0] <= ssims[1] <= ssims[2] == 1.0
 
 
 def test_the_smallest_database_under_the_threshold_is_chosen(study):

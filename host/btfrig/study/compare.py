@@ -1,9 +1,9 @@
 """One rendering against the reference rendering, with every metric of the study.
 
-The renders are shown as a display would show them: linear radiance times one exposure
-for the whole study (set by the reference render, so that its brightest surface
-pixels reach white, as a photographer exposes a print), sRGB-encoded to 8 bits. The
-metrics then see the displayed images under the thesis's viewing conditions (24-inch
+The renders are compared as a display shows them: the renderer's 8-bit sRGB
+(`Rendering.srgb`, radiance 1 — a white Lambertian surface facing the lamp — at
+white), the same exposure for every render, so no database is brightened to look like
+another. The metrics see them under the thesis's viewing conditions (24-inch
 1920 × 1080 screen at 0.7 m, `btfrig.iqm.display`):
 
 - VDP (HDR-VDP by default, `btfrig.iqm.vdp`): the share of the **surface's** pixels with
@@ -22,27 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from btfrig.iqm import ssim, vabiqm, vdp
-from btfrig.iqm.display import linear_to_srgb
 from btfrig.iqm.vdp import share_above
 
-# The share of the brightest surface pixels allowed to clip at the study's exposure.
-CLIP_SHARE = 0.005
 # The probability above which a pixel's difference counts as seen (thesis §6.2.1).
 SEEN_PROBABILITY = 0.75
-
-
-def exposure_for(radiance: np.ndarray, mask: np.ndarray) -> float:
-    """The factor that brings the reference's surface to the display's range: its
-    brightest `CLIP_SHARE` of surface pixels (largest channel) at white."""
-    values = radiance[mask].max(axis=-1) if mask.any() else radiance.max(axis=-1).ravel()
-    white = float(np.quantile(values, 1.0 - CLIP_SHARE)) if values.size else 0.0
-    return 1.0 / white if white > 0 and np.isfinite(white) else 1.0
-
-
-def displayed(radiance: np.ndarray, exposure: float) -> np.ndarray:
-    """uint8 (H, W, 3) sRGB: what the screen shows of `radiance` at `exposure`."""
-    linear = np.clip(np.asarray(radiance, np.float32) * np.float32(exposure), 0.0, 1.0)
-    return np.round(linear_to_srgb(linear) * 255.0).astype(np.uint8)
 
 
 @dataclass(frozen=True)
@@ -70,7 +53,7 @@ def compare(reference: np.ndarray, test: np.ndarray, mask: np.ndarray, *, metric
     Parameters
     ----------
     reference, test : uint8 array (H, W, 3)
-        Displayed images (`displayed`), same shape.
+        Displayed images (`Rendering.srgb`), same shape.
     mask : bool array (H, W)
         The pixels on the sample's surface: the VDP share counts only these.
     metrics : tuple of str, keyword-only

@@ -27,7 +27,7 @@ import numpy as np
 from btfrig.errors import BtfrigError
 
 from .candidates import CANDIDATES, MATCH_TOLERANCE_DEG, PRESCAN_PRODUCT, Candidate, StudyError, check_prescan, derive, planned_pairs
-from .compare import compare, displayed, exposure_for
+from .compare import compare
 
 # The default threshold on the VDP share (docs/study.md, "The threshold"): the thesis
 # judged figure 5.9 by eye as "no significant perceivable difference" and states no
@@ -175,6 +175,7 @@ def run_study(dataset: str | Path, *, scene=None, threshold: float = DEFAULT_THR
     """
     from btfrig.planning.planner import build_plan
     from btfrig.render import render
+    from btfrig.render.geometry import default_texture_scale
 
     from .report import check_out, write_report
 
@@ -202,6 +203,7 @@ def run_study(dataset: str | Path, *, scene=None, threshold: float = DEFAULT_THR
     truth_btf = None if truth is None else truth if hasattr(truth, "light_dirs") else _open(Path(truth), "ground truth")
     the_rig = _rig(None if in_memory else Path(dataset), rig)
     the_scene = _scene(scene)
+    base_scale = the_scene.texture_scale or default_texture_scale(the_scene)
     plans = {p: build_plan(the_rig, p) for p in [PRESCAN_PRODUCT, *[c.product for c in candidates]]}
     wanted = {c.name: planned_pairs(plans[c.product]) for c in candidates}
     for c in candidates:
@@ -218,8 +220,7 @@ def run_study(dataset: str | Path, *, scene=None, threshold: float = DEFAULT_THR
     if mask.mean() < MIN_SURFACE_SHARE:
         raise StudyError(f"the scene misses the sample: {mask.mean():.2%} of its {mask.shape[1]}×{mask.shape[0]} "
                          f"pixels show the surface (at least {MIN_SURFACE_SHARE:.0%} needed); aim the camera at it")
-    exposure = exposure_for(reference.radiance, mask)
-    renders = {"BTF": displayed(reference.radiance, exposure)}
+    renders = {"BTF": reference.srgb()}
     timings["render_s"] = time.perf_counter() - t0
     prescan_plan = plans[PRESCAN_PRODUCT]
     full = Database("BTF", PRESCAN_PRODUCT, prescan_plan.light_scheme, prescan_plan.view_scheme,
@@ -235,7 +236,9 @@ def run_study(dataset: str | Path, *, scene=None, threshold: float = DEFAULT_THR
         btf, match = derive(prescan, *wanted[c.name], texture_factor=c.texture_factor, tolerance_deg=tolerance_deg)
         timings["derive_s"] += time.perf_counter() - t0
         t0 = time.perf_counter()
-        renders[c.name] = displayed(render(btf, the_scene).radiance, exposure)
+        # The same fabric on the same surface: fewer texels each cover more of it.
+        scene_c = the_scene.model_copy(update={"texture_scale": base_scale / c.texture_factor})
+        renders[c.name] = render(btf, scene_c).srgb()
         timings["render_s"] += time.perf_counter() - t0
         advance(f"comparing {c.name}")
         t0 = time.perf_counter()
@@ -255,7 +258,7 @@ def run_study(dataset: str | Path, *, scene=None, threshold: float = DEFAULT_THR
         t0 = time.perf_counter()
         truth_render = render(truth_btf, the_scene)
         truth_mask = np.asarray(truth_render.mask, bool)
-        renders["truth"] = displayed(truth_render.radiance, exposure)
+        renders["truth"] = truth_render.srgb()
         timings["render_s"] += time.perf_counter() - t0
         for d in databases:
             advance(f"comparing {d.name} with the ground truth")
