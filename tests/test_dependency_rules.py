@@ -50,6 +50,8 @@ RULES = (
          CORE, ("btfrig",), allowed=CORE),
     Rule("sessions never import the daemon or a CLI command",
          ("btfrig.session",), ("btfrig.daemon", "btfrig.commands")),
+    Rule("the study judges a dataset on disk: it imports only the core, planning, render, iqm and itself",
+         ("btfrig.study",), ("btfrig",), allowed=("btfrig.study", "btfrig.planning", "btfrig.render", "btfrig.iqm", *CORE)),
 )
 
 
@@ -142,6 +144,7 @@ def test_every_rule_catches_a_violation(tmp_path):
     _write(pkg, "link/riglink.py", "from btfrig.session import journal\n")
     _write(pkg, "iqm/vdp.py", "import importlib\nrig = importlib.import_module('btfrig.rig')\n")
     _write(pkg, "rig.py", "from btfrig.planning import kinematics\n")
+    _write(pkg, "study/runner.py", "from btfrig.render import render\nfrom btfrig.session import dataset\n")
     # Allowed, so not reported: the daemon's own CLI command, the link using planning.
     _write(pkg, "commands/serve.py", "from btfrig.daemon import app\n")
     _write(pkg, "link/plan_gcode.py", "from btfrig.planning.plan_file import Plan\n")
@@ -157,6 +160,8 @@ def test_every_rule_catches_a_violation(tmp_path):
     assert "btfrig/iqm/vdp.py:2: btfrig.iqm.vdp imports btfrig.rig" in text
     assert "btfrig/rig.py:1: btfrig.rig imports btfrig.planning" in text
     assert "commands/serve.py" not in text and "plan_gcode.py" not in text
+    assert "btfrig/study/runner.py:2: btfrig.study.runner imports btfrig.session (rule: the study" in text
+    assert "study/runner.py:1" not in text  # the study renders
     assert all(line.count("(rule: ") == 1 for line in found)
 
 
