@@ -69,3 +69,27 @@ def truth_btf(product: str = "azari22:azari22", size: int = 128):
 
     light, view = planned_directions(product)
     return from_arrays(images_at(light, view, size), light, view)
+
+
+def write_dataset(root, product: str = "azari22:azari22", size: int = 64, *, processed: bool = True):
+    """A dataset folder holding the fabric's textures.zarr, written by processing's own
+    store (`btfrig.processing.store`) at the planned achieved directions; with
+    ``processed=False`` the last capture is left unprocessed."""
+    from pathlib import Path
+
+    from btfrig.processing.store import STORE_NAME, mark_processed, open_store, write_capture, write_metadata
+
+    root = Path(root)
+    root.mkdir(parents=True)
+    light, view = planned_directions(product)
+    images = images_at(light, view, size)
+    store_path = root / STORE_NAME
+    store = open_store(store_path, captures=len(light), size=size, tile_size=size, joints=["S1", "S2", "S3", "S4"],
+                       attrs={"size": size, "tile_size": size})
+    write_metadata(store, angles_deg=np.hstack([light, view]), light_dir=_unit(light), view_dir=_unit(view),
+                   steps=np.zeros((len(light), 4), np.int64), exposure_s=np.full(len(light), 0.01))
+    for k, image in enumerate(images):
+        write_capture(store, store_path, k, image, image)
+    done = np.arange(len(light) if processed else len(light) - 1)
+    mark_processed(store, done)
+    return root

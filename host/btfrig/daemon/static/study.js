@@ -18,6 +18,9 @@
       <datalist id="study-datasets"></datalist>
       <label>Scene <select id="study-scene" aria-label="study scene">
         <option value="sphere">sphere</option><option value="patch">patch</option></select></label>
+      <label>Frame <select id="study-frame" aria-label="study frame">
+        <option value="1920x1080">1920×1080 (thesis)</option><option value="960x540">960×540</option>
+        <option value="480x270">480×270 (preview)</option></select></label>
       <button id="btn-study" type="submit">Study</button>
     </form>
     <p id="study-message" class="muted" role="status"></p>
@@ -122,7 +125,9 @@
     try {
       report = null;
       $s("study-result").hidden = true;
-      showState(await call("POST", "/api/studies", { dataset: $s("study-dataset").value.trim(), scene: $s("study-scene").value }));
+      const frame = $s("study-frame").value.split("x").map(Number);
+      showState(await call("POST", "/api/studies", { dataset: $s("study-dataset").value.trim(),
+                                                     scene: $s("study-scene").value, resolution: frame }));
       $s("study-message").textContent = "";
     } catch (e) { $s("study-message").textContent = e.message; }
   });
@@ -142,7 +147,9 @@
     const es = new EventSource("/api/events");
     es.onmessage = (m) => {
       const ev = JSON.parse(m.data);
-      if (ev.type === "study_progress" && ev.study === current) {
+      // The stream replays the daemon's past events first: progress counts only for the
+      // study shown while it runs; an end is checked against the daemon's state.
+      if (ev.type === "study_progress" && ev.study === current && $s("study-state").textContent === "running") {
         showState({ id: ev.study, state: "running", step: ev.step, done: ev.done, total: ev.total });
       } else if (ev.type === "study_ended" && (ev.study === current || current === null)) {
         refresh(ev.study);
