@@ -25,9 +25,9 @@ from btfrig.planning.plan_file import Plan
 # The pre-scan of thesis §5.2: the directions needed to texture a section of a sphere.
 PRESCAN_PRODUCT = "azari22:azari22"
 # Two captures are "the same direction pair" when light and view are both this close: a
-# quarter of a degree is over ten times the planner's quantisation error (docs/study.md)
+# half a degree is three times the planner's bound on a direction's error (docs/study.md)
 # and far below the 15° spacing of the schemes' rings.
-MATCH_TOLERANCE_DEG = 0.25
+MATCH_TOLERANCE_DEG = 0.5
 
 
 @dataclass(frozen=True)
