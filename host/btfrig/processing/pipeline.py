@@ -289,7 +289,6 @@ def process_dataset(
                 else:
                     time.sleep(poll_s)
                 ds, rig, plan, state, stopped = _session(root)
-        size, tile_size = texture_sizes(plan, size, tile_size)
         finally:
             executor.close()
         final = _processing_state(root)
