@@ -79,8 +79,13 @@ def write_dataset(root, product: str = "azari22:azari22", size: int = 64, *, pro
 
     from btfrig.processing.store import STORE_NAME, mark_processed, open_store, write_capture, write_metadata
 
+    import shutil
+
+    from btfrig.rig import DEFAULT_RIG_PATH
+
     root = Path(root)
     root.mkdir(parents=True)
+    shutil.copyfile(DEFAULT_RIG_PATH, root / "rig.yaml")  # captured on the default rig
     light, view = planned_directions(product)
     images = images_at(light, view, size)
     store_path = root / STORE_NAME

@@ -5,9 +5,11 @@ Thesis §5.2 and table 5.3: from the azari22 × azari22 pre-scan (484 captures) 
 BTF-R (azari22 × azari22 at half the texture resolution). `btfrig.planning.schemes.PRODUCTS`
 names them; this module only says which texture factor each has.
 
-A reduced database is what the rig would capture with that product: its directions are
-the **achieved** directions of the product's plan on the rig (the light-on-lens shift
-moves some lights by about 10°, quantisation moves every direction a little). Each of
+A reduced database is sampled the way the pre-scan was. For a captured pre-scan that is
+what the rig would capture with that product: the **achieved** directions of the
+product's plan on the rig (the light-on-lens shift moves some lights by about 10°,
+quantisation moves every direction a little). For a ground truth written at the
+schemes' own directions (`btfrig sim truth`) it is the product's nominal pairs. Each of
 them that the pre-scan holds (light and view both within `tolerance_deg` of one pre-scan
 capture's achieved pair) is that capture's image; any other is reconstructed from the
 pre-scan by the renderer's direction interpolation (`btfrig.render.interpolate.resample`).
@@ -62,6 +64,15 @@ def planned_pairs(plan: Plan) -> tuple[np.ndarray, np.ndarray]:
     """A plan's achieved light and view directions, (N, 2) Bonn degrees each, plan order."""
     angles = np.array([c.achieved.as_tuple() for c in plan.captures], float).reshape(-1, 4)
     return angles[:, :2], angles[:, 2:]
+
+
+def nominal_pairs(product_spec: str) -> tuple[np.ndarray, np.ndarray]:
+    """A product's requested light and view directions, (N, 2) Bonn degrees each: what a
+    ground truth written at the schemes' own directions holds."""
+    from btfrig.planning.schemes import product
+
+    pairs = product(product_spec).pairs()
+    return pairs[:, :2], pairs[:, 2:]
 
 
 @dataclass

@@ -3,8 +3,9 @@
 1. Open the pre-scan (a processed dataset or a ground truth of the same layout) and the
    rig file it was captured with (the dataset's own rig.yaml; else the given or the
    default rig), and plan the pre-scan's product and each reduction on that rig: the
-   plans give the achieved direction pairs each database would have, and its
-   acquisition time by the plan model (`btfrig.planning.planner.build_plan`).
+   plans give each database's acquisition time by the plan model
+   (`btfrig.planning.planner.build_plan`) and, for a captured pre-scan, the achieved
+   direction pairs it would have (a ground truth's are the schemes' own).
 2. Refuse what cannot be judged, before anything is rendered or written: a report
    folder that exists, a pre-scan too sparse for a reduction, a scene that misses the
    sample.
@@ -26,7 +27,8 @@ import numpy as np
 
 from btfrig.errors import BtfrigError
 
-from .candidates import CANDIDATES, MATCH_TOLERANCE_DEG, PRESCAN_PRODUCT, Candidate, StudyError, check_prescan, derive, planned_pairs
+from .candidates import (CANDIDATES, MATCH_TOLERANCE_DEG, PRESCAN_PRODUCT, Candidate, StudyError, check_prescan, derive,
+                         nominal_pairs, planned_pairs)
 from .compare import compare
 
 # The default threshold on the VDP share (docs/study.md, "The threshold"): the thesis
@@ -205,7 +207,11 @@ def run_study(dataset: str | Path, *, scene=None, threshold: float = DEFAULT_THR
     the_scene = _scene(scene)
     base_scale = the_scene.texture_scale or default_texture_scale(the_scene)
     plans = {p: build_plan(the_rig, p) for p in [PRESCAN_PRODUCT, *[c.product for c in candidates]]}
-    wanted = {c.name: planned_pairs(plans[c.product]) for c in candidates}
+    # Reductions are sampled as the pre-scan was: by the rig (achieved directions of their
+    # plans) for a captured dataset or a BTF in memory, at the schemes' own directions for
+    # a ground truth, which has no rig file.
+    nominal = not in_memory and not (Path(dataset) / "rig.yaml").is_file()
+    wanted = {c.name: nominal_pairs(c.product) if nominal else planned_pairs(plans[c.product]) for c in candidates}
     for c in candidates:
         check_prescan(prescan, *wanted[c.name], name=c.name, tolerance_deg=tolerance_deg)
         if c.texture_factor > 1 and min(prescan.texture_shape) // c.texture_factor < 16:
