@@ -8,7 +8,7 @@ PIP   := $(VENV)/bin/pip
 PIO   := $(VENV)/bin/pio
 STAMP := build/.stamp
 
-.PHONY: setup system venv octoprint firmware firmware-test fuzz-smoke harness btf-extractor test test-python demo bench clean
+.PHONY: setup system venv octoprint firmware firmware-test fuzz-smoke harness btf-extractor test test-python demo study-demo bench clean
 
 setup: system venv
 
@@ -61,6 +61,11 @@ test: firmware-test fuzz-smoke test-python
 
 demo: setup firmware harness
 	scripts/demo.sh
+
+# The sampling study on an azari22 x azari22 pre-scan captured and processed on the
+# simulator at full camera resolution (docs/study.md; about half an hour here).
+study-demo: setup firmware harness
+	scripts/study-demo.sh
 
 bench: setup firmware harness
 	$(PY) -m pytest -q tests/bench -p no:cacheprovider -s
