@@ -33,7 +33,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=None, help="local process pool size (default: CPU count)")
     p.add_argument("--redo", type=redo_captures, default=None, metavar="all|CAPTURES",
                    help="process these captures again: 'all', or indices and ranges such as 3,7,10-12")
-    p.add_argument("--size", type=int, default=1024, help="normtexture side in texels (default 1024)")
+    p.add_argument("--size", type=int, default=None,
+                   help="normtexture side in texels (default: as the plan asks, else 1024)")
+    p.add_argument("--tile-size", type=int, default=None,
+                   help="side of the tileable crop in texels (default: as the plan asks, else 256)")
     p.add_argument("--follow", action="store_true", help="keep processing while the session captures, until it stops")
     p.add_argument("--feed", action="store_true",
                    help="(for `btfrig session run --process`) look again at each line on stdin, end at its EOF; "
@@ -111,8 +114,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         with shown:
             summary = process_dataset(args.dataset, args.calibration, scheduler=args.scheduler, workers=args.workers,
-                                      size=args.size, follow=args.follow, progress=update, wake=wake,
-                                      on_calibration=on_calibration, redo=args.redo,
+                                      size=args.size, tile_size=args.tile_size, follow=args.follow, progress=update,
+                                      wake=wake, on_calibration=on_calibration, redo=args.redo,
                                       scheduler_timeout_s=args.scheduler_timeout)
     except BtfrigError as exc:  # a calibration or dataset it cannot use: one line, not a traceback
         print(f"btfrig process: error: {' '.join(str(exc).split())}", file=sys.stderr)
