@@ -15,6 +15,7 @@ cut with the tangent plane at the hit point.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -132,8 +133,14 @@ def default_texture_scale(scene: Scene) -> float:
     return float(1.0 / _footprint(scene, d, p, n, u, v, stretch)[0])
 
 
+@functools.lru_cache(maxsize=2)
 def surface_samples(scene: Scene) -> SurfaceSamples:
-    """Cast one ray per pixel and describe every pixel that sees the surface."""
+    """Cast one ray per pixel and describe every pixel that sees the surface.
+
+    The result depends on the scene alone (a frozen model), so it is kept for the last two
+    scenes: rendering several BTFs in one scene, as the study does, casts the rays once.
+    Its arrays are read-only.
+    """
     w, h = scene.resolution
     scale = scene.texture_scale or default_texture_scale(scene)
     ys, xs = np.divmod(np.arange(w * h), w)
@@ -164,4 +171,7 @@ def surface_samples(scene: Scene) -> SurfaceSamples:
     col = math.cos(psi) * su + math.sin(psi) * tv
     row = -(-math.sin(psi) * su + math.cos(psi) * tv)
     lod = np.log2(np.maximum(_footprint(scene, d, p, n, u, v, stretch) * scale, 1e-9)).astype(np.float32)
-    return SurfaceSamples((h, w), pixels, light_l, view_l, col, row, lod, irradiance, scale)
+    arrays = (pixels, light_l, view_l, col, row, lod, irradiance)
+    for a in arrays:
+        a.setflags(write=False)
+    return SurfaceSamples((h, w), *arrays, scale)

@@ -83,19 +83,24 @@ class HemisphereTriangulation:
 
     def weights(self, unit) -> tuple[np.ndarray, np.ndarray]:
         """(idx (P, 3) int32, w (P, 3) float32) for query directions (P, 3); rows sum to 1."""
-        q = azimuthal_map(unit)
-        idx = np.zeros((len(q), 3), np.int32)
-        w = np.zeros((len(q), 3), np.float32)
+        return self.weights_mapped(azimuthal_map(unit))
+
+    def weights_mapped(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`weights` of query points already on the azimuthal map, (P, 2)."""
         if self.tri is None:
-            nearest = self._tree.query(q)[1] if self.n > 1 else np.zeros(len(q), int)
-            idx[:, 0] = nearest
+            idx = np.zeros((len(q), 3), np.int32)
+            w = np.zeros((len(q), 3), np.float32)
+            idx[:, 0] = self._tree.query(q)[1] if self.n > 1 else 0
             w[:, 0] = 1.0
             return idx, w
         if self.use_grid:
-            cell = np.clip(((q - self._lo) / self._step).astype(np.int64), 0, GRID - 1)
-            flat = cell[:, 1] * GRID + cell[:, 0]
+            cx = np.clip(((q[:, 0] - self._lo[0]) / self._step[0]).astype(np.int32), 0, GRID - 1)
+            cy = np.clip(((q[:, 1] - self._lo[1]) / self._step[1]).astype(np.int32), 0, GRID - 1)
+            flat = cy * GRID + cx
             simplex = self._grid[flat]
-            outside = self._outside[flat] | np.any((q < self._lo) | (q > self._lo + GRID * self._step), axis=1)
+            hi = self._lo + GRID * self._step
+            outside = (self._outside[flat] | (q[:, 0] < self._lo[0]) | (q[:, 1] < self._lo[1])
+                       | (q[:, 0] > hi[0]) | (q[:, 1] > hi[1]))
         else:
             simplex = self.tri.find_simplex(q).astype(np.int32)
             outside = simplex < 0
@@ -104,13 +109,12 @@ class HemisphereTriangulation:
         if wrong.any():  # near an edge of the grid's guess, or of the hull
             simplex[wrong] = self.tri.find_simplex(q[wrong])
             bary[wrong] = self._barycentric(simplex[wrong], q[wrong])
-        simplex[outside] = -1
-        inside = simplex >= 0
-        idx[inside] = self.tri.simplices[simplex[inside]]
-        w[inside] = np.clip(bary[inside], 0.0, 1.0)
-        outside = np.nonzero(~inside)[0]
-        if outside.size:
-            idx[outside], w[outside] = self._clamp_to_hull(q[outside])
+        outside |= simplex < 0
+        idx = self.tri.simplices[np.maximum(simplex, 0)].astype(np.int32)
+        w = np.clip(bary, 0.0, 1.0).astype(np.float32)
+        rows = np.nonzero(outside)[0]
+        if rows.size:
+            idx[rows], w[rows] = self._clamp_to_hull(q[rows])
         w /= (w[:, 0] + w[:, 1] + w[:, 2])[:, None]
         return idx, w
 
@@ -163,16 +167,24 @@ class DirectionInterpolator:
 
     def weights(self, light_unit, view_unit) -> tuple[np.ndarray, np.ndarray]:
         """(images (P, 9) int32, weights (P, 9) float32): rows sum to one; images of a row with weight > 0 differ."""
-        light_unit = np.asarray(light_unit, float).reshape(-1, 3)
+        light_map = azimuthal_map(light_unit)
         vidx, vw = self.views.weights(view_unit)
-        images = np.zeros((len(vidx), 9), np.int32)
-        weights = np.zeros((len(vidx), 9), np.float32)
-        for a in range(3):
-            for g in np.unique(vidx[:, a]):
-                rows = np.nonzero(vidx[:, a] == g)[0]
-                lidx, lw = self.lights[g].weights(light_unit[rows])
-                images[rows, 3 * a:3 * a + 3] = self.members[g][lidx]
-                weights[rows, 3 * a:3 * a + 3] = lw * vw[rows, a:a + 1]
+        n = len(vidx)
+        images = np.zeros((n, 9), np.int32)
+        weights = np.zeros((n, 9), np.float32)
+        # (pixel, view slot) pairs with a weight, grouped by view: one light lookup per view.
+        flat = np.flatnonzero(vw.ravel() > 0)
+        order = flat[np.argsort(vidx.ravel()[flat].astype(np.int16 if len(self.lights) < 32768 else np.int32),
+                                kind="stable")]
+        groups = vidx.ravel()[order]
+        cuts = np.flatnonzero(groups[1:] != groups[:-1]) + 1
+        for a, b in zip(np.concatenate([[0], cuts]).tolist(), np.concatenate([cuts, [len(order)]]).tolist()):
+            g = int(groups[a])
+            pix, slot = np.divmod(order[a:b], 3)
+            lidx, lw = self.lights[g].weights_mapped(light_map[pix])
+            cols = 3 * slot[:, None] + np.arange(3)[None, :]
+            images[pix[:, None], cols] = self.members[g][lidx]
+            weights[pix[:, None], cols] = lw * vw[pix, slot][:, None]
         return images, weights
 
 
