@@ -112,9 +112,8 @@ def test_the_fast_renderer_agrees_with_the_plain_reference():
         fast = render(btf, scene)
         ref, mask = render_reference(btf, scene)
         assert np.array_equal(fast.mask, mask)
-        # cv2.remap places bilinear taps to 1/32 texel: that is the only difference.
-        assert np.abs(fast.radiance - ref).max() < 0.03 * ref.max()
-        assert np.abs(fast.radiance - ref).mean() < 0.002 * ref.max()
+        # OpenCV 5's remap interpolates float32 positions exactly: only float32 rounding differs.
+        assert np.abs(fast.radiance - ref).max() < 1e-4 * ref.max()
 
 
 def test_resample_interpolates_at_new_directions_and_keeps_captured_ones():

@@ -151,6 +151,6 @@ Rerun: `.venv/bin/python -m pytest -q -s tests/bench/bench_render.py`.
     print(f"render: first {first_s:.2f} s, median {median:.2f} s, reference {reference_s:.1f} s, ratio {ratio:.1f}, "
           f"agree max {max_rel:.2%} mean {mean_rel:.4%}; full set {full}; load {load}")
     # Correctness is asserted; the speed targets are reported (met or NOT met) with the load.
-    assert max_rel < 0.03 and mean_rel < 0.002
+    assert max_rel < 1e-3 and mean_rel < 1e-4
     assert full["reads"] == full["distinct"] == full["used"] < full["images"]
     assert full["hwm_mb"] < MEMORY_LIMIT_MB
