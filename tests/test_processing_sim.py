@@ -70,11 +70,18 @@ def test_calibration_quality_figures(work):
     g = cal.geometry
     assert g.rms_px < 0.1
     np.testing.assert_allclose(np.diag(g.camera_matrix)[:2], np.diag(truth.camera_matrix)[:2], rtol=0.005)
+    # The principal point is as far from the truth as the fit's own spread says it may be
+    # (about 1.9 px at 8 views with a 105 mm lens; docs/processing.md, "Geometry"), and
+    # that spread is reported with the calibration.
+    sd = np.asarray(g.principal_point_sd_px)
+    off = np.abs(g.camera_matrix[:2, 2] - truth.camera_matrix[:2, 2])
+    assert np.all((sd > 0.3) & (sd < 3.0)) and np.all(off < 3 * sd), (off, sd)
     assert np.mean(cal.colour.delta_e) < 1.0 and np.max(cal.colour.delta_e) < 3.0
     # Light: 60 000 e-/s from a white card facing the lamp, 0.30 DN/e- (green).
     assert cal.light_intensity[1] == pytest.approx(60000 * 0.30, rel=0.02)
     index = (work["cal"] / "calibration.yaml").read_text()
-    assert "rms_px" in index and "delta_e2000_mean" in index and cal.sha256 in index
+    assert "rms_px" in index and "principal_point_sd_px" in index and "delta_e2000_mean" in index
+    assert cal.sha256 in index
 
 
 def test_textures_match_the_ground_truth(work):

@@ -76,6 +76,8 @@ def _write_index(d: Path) -> None:
     if "geometry" in files:
         g = json.loads((d / "geometry.json").read_text())
         quality["geometry"] = {"rms_px": g["rms_px"], "views": g["views"], "coverage": g["coverage"]}
+        if g.get("principal_point_sd_px"):
+            quality["geometry"]["principal_point_sd_px"] = g["principal_point_sd_px"]
     if "colour" in files:
         c = json.loads((d / "colour.json").read_text())
         quality["colour"] = {"delta_e2000_mean": c["delta_e2000_mean"], "delta_e2000_max": c["delta_e2000_max"]}

@@ -50,6 +50,9 @@ class GeometryCalibration:
     # The camera's pose in the rig's world frame (world -> camera), when measured.
     world_to_camera_rvec: np.ndarray | None = None
     world_to_camera_tvec: np.ndarray | None = None
+    # One standard deviation of (cx, cy) from the fit's covariance: with a long lens the
+    # principal point is the least determined intrinsic (docs/processing.md, "Geometry").
+    principal_point_sd_px: tuple[float, float] | None = None
 
     def to_dict(self) -> dict:
         out = {
@@ -62,6 +65,8 @@ class GeometryCalibration:
             "coverage": round(self.coverage, 4),
             "per_view_rms_px": [round(v, 5) for v in self.per_view_rms_px],
         }
+        if self.principal_point_sd_px is not None:
+            out["principal_point_sd_px"] = [round(float(v), 4) for v in self.principal_point_sd_px]
         if self.world_to_camera_rvec is not None:
             out["world_to_camera"] = {"rvec": np.asarray(self.world_to_camera_rvec).ravel().tolist(),
                                       "tvec_m": np.asarray(self.world_to_camera_tvec).ravel().tolist()}
@@ -73,7 +78,8 @@ class GeometryCalibration:
         return cls(np.asarray(d["camera_matrix"], float), np.asarray(d["dist_coeffs"], float), int(d["width"]),
                    int(d["height"]), float(d["rms_px"]), int(d["views"]), float(d["coverage"]),
                    list(d.get("per_view_rms_px", [])),
-                   np.asarray(pose["rvec"], float) if pose else None, np.asarray(pose["tvec_m"], float) if pose else None)
+                   np.asarray(pose["rvec"], float) if pose else None, np.asarray(pose["tvec_m"], float) if pose else None,
+                   tuple(float(v) for v in d["principal_point_sd_px"]) if d.get("principal_point_sd_px") else None)
 
 
 def detect_charuco(gray: np.ndarray, spec: CharucoBoardSpec = CharucoBoardSpec()) -> tuple[np.ndarray, np.ndarray]:
@@ -141,7 +147,11 @@ def calibrate_geometry(
                                  "move the board towards the corners")
     # k3 is left at zero: over the small field of a long lens it is not determined and
     # wanders to large values that only fit the noise.
-    rms, k, d, rvecs, tvecs = cv2.calibrateCamera(obj_pts, img_pts, (w, h), None, None, flags=cv2.CALIB_FIX_K3)
+    # Tangential distortion is fitted: fixing it at zero narrows the principal point's
+    # spread fivefold but moves it by the lens's decentring (1.2-1.6 px on the simulator's).
+    rms, k, d, rvecs, tvecs, sd_intrinsics, _, _ = cv2.calibrateCameraExtended(
+        obj_pts, img_pts, (w, h), None, None, flags=cv2.CALIB_FIX_K3)[:8]
+    sd = np.asarray(sd_intrinsics, float).ravel()  # fx, fy, cx, cy, k1, k2, p1, p2, k3, ...
     per_view = []
     for o, i, r, t in zip(obj_pts, img_pts, rvecs, tvecs):
         proj, _ = cv2.projectPoints(o, r, t, k, d)
@@ -150,7 +160,8 @@ def calibrate_geometry(
         worst = int(np.argmax(per_view))
         raise CalibrationRefused(f"geometry: RMS reprojection error {rms:.3f} px exceeds {max_rms_px} px "
                                  f"(worst view {worst}: {per_view[worst]:.3f} px); retake blurred or moved views")
-    return GeometryCalibration(k, d.ravel(), w, h, float(rms), len(obj_pts), coverage, per_view)
+    return GeometryCalibration(k, d.ravel(), w, h, float(rms), len(obj_pts), coverage, per_view,
+                               principal_point_sd_px=(float(sd[2]), float(sd[3])))
 
 
 def undistort(image: np.ndarray, calibration: GeometryCalibration) -> np.ndarray:
