@@ -52,6 +52,8 @@ RULES = (
          ("btfrig.session",), ("btfrig.daemon", "btfrig.commands")),
     Rule("the renderer imports only the core, iqm (the display model) and itself; it reads a dataset by its layout",
          ("btfrig.render",), ("btfrig",), allowed=("btfrig.render", "btfrig.iqm", *CORE)),
+    Rule("the study judges a dataset on disk: it imports only the core, planning, render, iqm and itself",
+         ("btfrig.study",), ("btfrig",), allowed=("btfrig.study", "btfrig.planning", "btfrig.render", "btfrig.iqm", *CORE)),
 )
 
 
@@ -146,6 +148,7 @@ def test_every_rule_catches_a_violation(tmp_path):
     _write(pkg, "link/riglink.py", "from btfrig.session import journal\n")
     _write(pkg, "iqm/vdp.py", "import importlib\nrig = importlib.import_module('btfrig.rig')\n")
     _write(pkg, "rig.py", "from btfrig.planning import kinematics\n")
+    _write(pkg, "study/runner.py", "from btfrig.render import render\nfrom btfrig.session import dataset\n")
     # Allowed, so not reported: the daemon's own CLI command, the link using planning.
     _write(pkg, "commands/serve.py", "from btfrig.daemon import app\n")
     _write(pkg, "link/plan_gcode.py", "from btfrig.planning.plan_file import Plan\n")
@@ -163,6 +166,8 @@ def test_every_rule_catches_a_violation(tmp_path):
     assert "btfrig/render/btf.py:2: btfrig.render.btf imports btfrig.processing" in text
     assert "render/btf.py:1" not in text  # the renderer may use iqm's display model
     assert "commands/serve.py" not in text and "plan_gcode.py" not in text
+    assert "btfrig/study/runner.py:2: btfrig.study.runner imports btfrig.session (rule: the study" in text
+    assert "study/runner.py:1" not in text  # the study renders
     assert all(line.count("(rule: ") == 1 for line in found)
 
 
