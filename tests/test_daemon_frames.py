@@ -6,7 +6,8 @@ only, checked against the pose the synthetic camera writes into each DNG:
   flight went to the aborted session's rejected/, the bench frame to DATA/rejected/;
 - a bench shot right before a session start: the session's first dark is a dark;
 - a stalled axis (the step check invalidates captures), the daemon SIGKILLed and started
-  again: the counts the API gives are the dataset's own replay;
+  again: the counts the API gives, live and after the restart, and `btfrig session
+  status`'s are the dataset's own replay;
 - and the REST state rules seen on the way (409 for a command the state forbids, the
   scene refused during a session, the rig's holder, elapsed_s frozen at the end).
 
@@ -16,7 +17,9 @@ so the camera's buffer holds frames still to come when a session is aborted.
 
 from __future__ import annotations
 
+import json
 import shutil
+import subprocess
 import time
 from pathlib import Path
 
@@ -27,7 +30,7 @@ from btfrig.planning.plan_file import Plan
 from btfrig.session import Dataset, read_journal
 from btfrig_sim.camera.dng import read_capture_info
 from tests.daemon_proc import TOKEN, ServedDaemon
-from tests.sessionrun import make_plan, small_scheme
+from tests.sessionrun import btfrig, make_plan, small_scheme
 from tests.simrun import quick_rig
 
 
@@ -213,6 +216,10 @@ def test_after_a_sigkill_the_counts_are_the_datasets_replay(tmp_path: Path, rig_
     assert invalidated and len(done) < 25  # captures to retake: the case of the issue
     assert live["done"] == len(done)
     assert [cap["index"] for cap in live["captures"] if cap["status"] == "done"] == done
+
+    status = subprocess.run(btfrig("session", "status", "--json", first.data / "S"), capture_output=True, text=True,
+                            timeout=120, check=True)
+    assert json.loads(status.stdout)["captures_stored"] == len(done)  # the CLI's count: the same replay
 
     second = ServedDaemon(first.data, rig=first_rig(tmp_path))
     try:
