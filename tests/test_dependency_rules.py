@@ -50,6 +50,10 @@ RULES = (
          CORE, ("btfrig",), allowed=CORE),
     Rule("sessions never import the daemon or a CLI command",
          ("btfrig.session",), ("btfrig.daemon", "btfrig.commands")),
+    Rule("the renderer imports only the core, iqm (the display model) and itself; it reads a dataset by its layout",
+         ("btfrig.render",), ("btfrig",), allowed=("btfrig.render", "btfrig.iqm", *CORE)),
+    Rule("the study judges a dataset on disk: it imports only the core, planning, render, iqm and itself",
+         ("btfrig.study",), ("btfrig",), allowed=("btfrig.study", "btfrig.planning", "btfrig.render", "btfrig.iqm", *CORE)),
 )
 
 
@@ -133,8 +137,10 @@ def _write(root: Path, rel: str, text: str = "") -> None:
 def test_every_rule_catches_a_violation(tmp_path):
     pkg = tmp_path / "btfrig"
     for rel in ("__init__.py", "planning/__init__.py", "link/__init__.py", "iqm/__init__.py",
-                "processing/__init__.py", "session/__init__.py", "daemon/__init__.py", "commands/__init__.py"):
+                "processing/__init__.py", "session/__init__.py", "daemon/__init__.py", "commands/__init__.py",
+                "render/__init__.py"):
         _write(pkg, rel)
+    _write(pkg, "render/btf.py", "from btfrig.iqm.display import Display\nfrom btfrig.processing import store\n")
     _write(pkg, "commands/sim.py", "def run():\n    from btfrig_sim.serve import serve\n")
     _write(pkg, "session/runner.py", "from ..daemon import app\n")
     _write(pkg, "processing/decode.py", "import btfrig.link.riglink\n")
@@ -142,6 +148,7 @@ def test_every_rule_catches_a_violation(tmp_path):
     _write(pkg, "link/riglink.py", "from btfrig.session import journal\n")
     _write(pkg, "iqm/vdp.py", "import importlib\nrig = importlib.import_module('btfrig.rig')\n")
     _write(pkg, "rig.py", "from btfrig.planning import kinematics\n")
+    _write(pkg, "study/runner.py", "from btfrig.render import render\nfrom btfrig.session import dataset\n")
     # Allowed, so not reported: the daemon's own CLI command, the link using planning.
     _write(pkg, "commands/serve.py", "from btfrig.daemon import app\n")
     _write(pkg, "link/plan_gcode.py", "from btfrig.planning.plan_file import Plan\n")
@@ -156,7 +163,11 @@ def test_every_rule_catches_a_violation(tmp_path):
     assert "btfrig/link/riglink.py:1: btfrig.link.riglink imports btfrig.session" in text
     assert "btfrig/iqm/vdp.py:2: btfrig.iqm.vdp imports btfrig.rig" in text
     assert "btfrig/rig.py:1: btfrig.rig imports btfrig.planning" in text
+    assert "btfrig/render/btf.py:2: btfrig.render.btf imports btfrig.processing" in text
+    assert "render/btf.py:1" not in text  # the renderer may use iqm's display model
     assert "commands/serve.py" not in text and "plan_gcode.py" not in text
+    assert "btfrig/study/runner.py:2: btfrig.study.runner imports btfrig.session (rule: the study" in text
+    assert "study/runner.py:1" not in text  # the study renders
     assert all(line.count("(rule: ") == 1 for line in found)
 
 
@@ -164,3 +175,42 @@ def test_the_simulator_registers_its_command_through_an_entry_point():
     found = {ep.name: ep.value for ep in entry_points(group="btfrig.commands")}
     assert found.get("sim") == "btfrig_sim.command:register", (
         "the `btfrig sim` entry point is missing: reinstall (make setup, or pip install -e '.[dev]')")
+
+
+def import_circles(package_dir: Path, within: str) -> list[list[str]]:
+    """The circles of imports among the modules under `within` (each at least two
+    modules that import one another, directly or round about), function-level imports
+    included."""
+    modules = {module_name(p, package_dir): p for p in package_dir.rglob("*.py")}
+    modules = {m: p for m, p in modules.items() if _under(m, within)}
+    graph = {m: sorted({t for t, _ in imports_of(p, package_dir) if t in modules and t != m})
+             for m, p in modules.items()}
+    circles, done = [], set()
+    for start in sorted(graph):  # the modules `start` reaches that reach it back: its circle
+        if start in done or start not in _reachable(graph, start):
+            continue
+        circle = sorted(m for m in _reachable(graph, start) if start in _reachable(graph, m))
+        done.update(circle)
+        circles.append(circle)
+    return circles
+
+
+def _reachable(graph: dict[str, list[str]], start: str) -> set[str]:
+    reach, todo = set(), [start]
+    while todo:
+        for nxt in graph[todo.pop()]:
+            if nxt not in reach:
+                reach.add(nxt)
+                todo.append(nxt)
+    return reach
+
+
+def test_the_daemons_modules_import_one_another_in_no_circle(tmp_path):
+    assert import_circles(HOST_PACKAGE, "btfrig.daemon") == []
+    pkg = tmp_path / "btfrig"
+    _write(pkg, "__init__.py")
+    _write(pkg, "daemon/__init__.py")
+    _write(pkg, "daemon/service.py", "from .calibrations import Calibrations\n")
+    _write(pkg, "daemon/calibrations.py", "def start():\n    from .service import Conflict\n")
+    _write(pkg, "daemon/errors.py", "")
+    assert import_circles(pkg, "btfrig.daemon") == [["btfrig.daemon.calibrations", "btfrig.daemon.service"]]
