@@ -5,7 +5,9 @@ The session's journal says which frames are stored; the processing journal
 been processed, with which calibration, and the SHA-256 of their chunks. So a run
 
 * is idempotent: a capture already processed with the same calibration and the same
-  frame (by SHA-256) is not redone;
+  frame (by SHA-256), whose chunks the store still holds byte for byte, is not redone;
+  one the journal calls done but the store lacks (deleted, damaged) is redone, and the
+  summary says why (`RunSummary.redone`); `redo` asks for captures to be redone;
 * resumes after a crash: a chunk written but not journalled is simply redone (same
   bytes), a torn last journal line is ignored;
 * reruns with another calibration: captures done with another one are redone, and the
@@ -14,8 +16,8 @@ been processed, with which calibration, and the SHA-256 of their chunks. So a ru
   the session's stop record, processing frames as they are stored.
 
 Frames are processed in parallel, on a local process pool or a Dask distributed
-cluster; results come back to this process, which is the only writer of the store and
-the journal. At most ``2 × workers`` frames are in flight, so memory is bounded
+cluster (`cluster.py`: checked before anything is written); results come back to this
+process, which is the only writer of the store and the journal. At most ``2 × workers`` frames are in flight, so memory is bounded
 whatever the dataset's size. The session's start darks make the master dark.
 """
 
