@@ -28,7 +28,8 @@ def evaluate(dataset: Path) -> dict:
     from btfrig_sim.camera import SyntheticCamera, read_capture_info
 
     store = zarr.open_group(str(dataset / "textures.zarr"), mode="r")
-    cal = load_calibration(store.attrs["calibration"]["directory"])
+    # Recorded relative to the dataset (absolute in older stores, which `/` keeps as it is).
+    cal = load_calibration(dataset / store.attrs["calibration"]["directory"])
     size = int(store.attrs["size"])
     records = {}
     for line in (dataset / "processing.jsonl").read_text().splitlines():
