@@ -22,7 +22,8 @@ from btfrig.errors import BtfrigError, ConfigError
 from .auth import TokenGuard
 from .routes import calibrations, datasets, events, meta, plans, rig, sessions, studies
 from .models import Problem
-from .service import Conflict, Daemon, NotFound
+from .errors import Conflict, NotFound
+from .service import Daemon
 from .studies import Studies
 
 API_VERSION = "1"
@@ -51,7 +52,8 @@ def create_app(daemon: Daemon, token: str) -> FastAPI:
                   openapi_url="/api/openapi.json", docs_url="/api/docs", redoc_url=None)
     app.state.daemon = daemon
     app.state.guard = guard
-    app.state.studies = Studies(data_dir=daemon.data_dir, hub=daemon.hub)
+    # (no daemon: scripts/write-openapi.py builds the app for its schema only)
+    app.state.studies = Studies(data_dir=daemon.data_dir, hub=daemon.hub) if daemon is not None else None
     read = [Depends(guard.local_reads)]
     write = [Depends(guard.require_token)]
     app.include_router(meta.router(read), prefix="/api")
