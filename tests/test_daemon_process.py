@@ -30,7 +30,8 @@ def test_a_session_with_process_makes_textures_while_it_captures(tmp_path: Path,
             c.start("P")
             for event in follow(c, "P", ("session_ended",)):
                 if event["type"] == "processing_started":
-                    assert Path(event["calibration"]["directory"]) == cal.resolve()
+                    # recorded relative to the dataset (docs/processing.md), so a copied dataset finds it
+                    assert (daemon.data / "P" / event["calibration"]["directory"]).resolve() == cal.resolve()
                 if event["type"] == "frame_stored" and event.get("capture") == 8:
                     c.abort("P")
             state = c.session("P")
