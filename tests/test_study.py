@@ -43,7 +43,8 @@ LIGHTS_22_VIEWS_A = Candidate("22×A", "azari22:filipA")
 @pytest.fixture(scope="module")
 def study(prescan, tmp_path_factory):
     out = tmp_path_factory.mktemp("study") / "report"
-    result = run_study(prescan, scene=small_scene(), out=out,
+    # The "ground truth" is the pre-scan itself: a known answer for --truth.
+    result = run_study(prescan, scene=small_scene(), out=out, truth=prescan,
                        candidates=(*CANDIDATES, SAME, QUARTER, LIGHTS_22_VIEWS_A))
     return result, out
 
@@ -117,6 +118,17 @@ def test_keeping_more_directions_of_the_same_set_never_scores_worse(study):
     assert ssims[0] <= ssims[1] <= ssims[2] == 1.0
 
 
+def test_against_a_truth_that_is_the_prescan_every_figure_is_the_prescans(study):
+    result, out = study
+    assert result.databases[0].truth_figures == {"vdp_p75_share": 0.0, "vdp_p95_share": 0.0,
+                                                 "vabiqm_p75_share": 0.0, "ssim": 1.0}
+    for d in result.databases[1:]:
+        assert d.truth_figures == pytest.approx(d.figures, abs=1e-12)
+    report = load_report(out)
+    assert set(report["images"]["truth_vdp"]) == {d.name for d in result.databases}
+    assert "VDP share vs truth" in (out / "index.html").read_text()
+
+
 def test_the_smallest_database_under_the_threshold_is_chosen(study):
     result, out = study
     report = load_report(out)
@@ -132,9 +144,10 @@ def test_the_report_holds_every_picture_inline_and_beside_it(study):
     page = (out / "index.html").read_text()
     report = json.loads((out / "report.json").read_text())
     names = report["images"]
-    for name in [*names["renders"].values(), *names["vdp"].values(), names["colour_scale"]]:
+    pictures = [*names["renders"].values(), *names["vdp"].values(), *names["truth_vdp"].values(), names["colour_scale"]]
+    for name in pictures:
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert page.count("src='data:image/png;base64,") == len(names["renders"]) + len(names["vdp"]) + 1
+    assert page.count("src='data:image/png;base64,") == len(pictures)
     assert "src='http" not in page and "src='/" not in page  # nothing to fetch
     assert sorted(p.name for p in out.parent.iterdir()) == ["report"]  # no temporary folder left
 

@@ -46,7 +46,7 @@ def _progress(enabled: bool):
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     bar = Progress(TextColumn("{task.description:<42}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                   TimeElapsedColumn(), console=Console(stderr=True), transient=False)
+                   TimeElapsedColumn(), console=Console(stderr=True), transient=True)
     task = bar.add_task("study", total=None)
 
     def update(step: str, done: int, total: int) -> None:
@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     from btfrig.study import DEFAULT_THRESHOLD, run_study
     from btfrig.study.report import report_dict
 
-    update, shown = _progress(not args.json)
+    update, shown = _progress(not args.json and sys.stderr.isatty())
     try:
         with shown:
             result = run_study(args.dataset, scene=args.scene, out=args.out, truth=args.truth, rig=args.rig,

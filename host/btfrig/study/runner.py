@@ -119,7 +119,8 @@ def _open(path: Path, what: str):
     try:
         return open_btf(path)
     except BtfrigError as exc:
-        raise StudyError(f"{what} {path}: {' '.join(str(exc).split())}") from None
+        text = " ".join(str(exc).split())
+        raise StudyError(f"{what}: {text}" if str(path) in text else f"{what} {path}: {text}") from None
     except (OSError, ValueError, KeyError) as exc:
         raise StudyError(f"{what} {path}: cannot be read as a BTF ({type(exc).__name__}: {exc})") from None
 
