@@ -47,6 +47,8 @@ class HemisphereTriangulation:
             except QhullError:
                 self.tri = None  # all on one line: nearest only
         if self.tri is not None:
+            tr = self.tri.transform
+            self._transform = np.stack([tr[:, 0, 0], tr[:, 0, 1], tr[:, 1, 0], tr[:, 1, 1], tr[:, 2, 0], tr[:, 2, 1]])
             self._hull_edges = self.tri.convex_hull  # (E, 2) vertex pairs
             # Each hull edge's third vertex (of its one triangle): weight 0 in a clamped row.
             third = {}
@@ -57,58 +59,71 @@ class HemisphereTriangulation:
             lo, hi = self.points.min(0), self.points.max(0)
             self._lo, self._step = lo, np.maximum(hi - lo, 1e-9) / GRID
             self._grid = self._raster()
+            # Cells whose 3 x 3 neighbourhood no triangle touches are outside the hull: no search there.
+            import cv2
+
+            covered = (self._grid.reshape(GRID, GRID) >= 0).astype(np.uint8)
+            self._outside = cv2.dilate(covered, np.ones((3, 3), np.uint8)).ravel() == 0
         else:
             self._tree = cKDTree(self.points)
 
     def _raster(self) -> np.ndarray:
-        """(GRID², ) a triangle holding each grid cell's centre (-1: none), triangle by triangle."""
-        grid = np.full(GRID * GRID, -1, np.int32)
+        """(GRID², ) a triangle covering each grid cell (-1: none): the triangles filled into an image.
+
+        A cell on an edge may name either neighbour; `weights` checks every guess.
+        """
+        import cv2
+
+        grid = np.full((GRID, GRID), -1, np.int32)
+        scale = 16  # cv2's sub-pixel bits: corners to 1/16 of a cell
         for k, simplex in enumerate(self.tri.simplices):
-            corners = (self.points[simplex] - self._lo) / self._step - 0.5
-            x0, y0 = np.maximum(np.floor(corners.min(0)).astype(int), 0)
-            x1, y1 = np.minimum(np.ceil(corners.max(0)).astype(int), GRID - 1)
-            gy, gx = np.mgrid[y0:y1 + 1, x0:x1 + 1]
-            gx, gy = gx.ravel(), gy.ravel()
-            q = np.stack([gx + 0.5, gy + 0.5], 1) * self._step + self._lo
-            bary = self._barycentric(np.full(len(q), k), q)
-            inside = bary.min(axis=1) >= -1e-12
-            grid[gy[inside] * GRID + gx[inside]] = k
-        return grid
+            corners = np.round(((self.points[simplex] - self._lo) / self._step - 0.5) * scale).astype(np.int32)
+            cv2.fillConvexPoly(grid, corners, int(k), lineType=cv2.LINE_8, shift=4)
+        return grid.ravel()
 
     def weights(self, unit) -> tuple[np.ndarray, np.ndarray]:
         """(idx (P, 3) int32, w (P, 3) float32) for query directions (P, 3); rows sum to 1."""
-        q = azimuthal_map(unit)
-        idx = np.zeros((len(q), 3), np.int32)
-        w = np.zeros((len(q), 3), np.float32)
+        return self.weights_mapped(azimuthal_map(unit))
+
+    def weights_mapped(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`weights` of query points already on the azimuthal map, (P, 2)."""
         if self.tri is None:
-            nearest = self._tree.query(q)[1] if self.n > 1 else np.zeros(len(q), int)
-            idx[:, 0] = nearest
+            idx = np.zeros((len(q), 3), np.int32)
+            w = np.zeros((len(q), 3), np.float32)
+            idx[:, 0] = self._tree.query(q)[1] if self.n > 1 else 0
             w[:, 0] = 1.0
             return idx, w
         if self.use_grid:
-            cell = np.clip(((q - self._lo) / self._step).astype(np.int64), 0, GRID - 1)
-            simplex = self._grid[cell[:, 1] * GRID + cell[:, 0]]
+            cx = np.clip(((q[:, 0] - self._lo[0]) / self._step[0]).astype(np.int32), 0, GRID - 1)
+            cy = np.clip(((q[:, 1] - self._lo[1]) / self._step[1]).astype(np.int32), 0, GRID - 1)
+            flat = cy * GRID + cx
+            simplex = self._grid[flat]
+            hi = self._lo + GRID * self._step
+            outside = (self._outside[flat] | (q[:, 0] < self._lo[0]) | (q[:, 1] < self._lo[1])
+                       | (q[:, 0] > hi[0]) | (q[:, 1] > hi[1]))
         else:
             simplex = self.tri.find_simplex(q).astype(np.int32)
+            outside = simplex < 0
         bary = self._barycentric(simplex, q)
-        wrong = (simplex < 0) | (bary.min(axis=1) < -1e-9)
-        if wrong.any():  # near an edge of the grid's guess, or outside the hull
+        wrong = ((simplex < 0) | (np.minimum(np.minimum(bary[:, 0], bary[:, 1]), bary[:, 2]) < -1e-9)) & ~outside
+        if wrong.any():  # near an edge of the grid's guess, or of the hull
             simplex[wrong] = self.tri.find_simplex(q[wrong])
             bary[wrong] = self._barycentric(simplex[wrong], q[wrong])
-        inside = simplex >= 0
-        idx[inside] = self.tri.simplices[simplex[inside]]
-        w[inside] = np.clip(bary[inside], 0.0, 1.0)
-        outside = np.nonzero(~inside)[0]
-        if outside.size:
-            idx[outside], w[outside] = self._clamp_to_hull(q[outside])
-        w /= w.sum(axis=1, keepdims=True)
+        outside |= simplex < 0
+        idx = self.tri.simplices[np.maximum(simplex, 0)].astype(np.int32)
+        w = np.clip(bary, 0.0, 1.0).astype(np.float32)
+        rows = np.nonzero(outside)[0]
+        if rows.size:
+            idx[rows], w[rows] = self._clamp_to_hull(q[rows])
+        w /= (w[:, 0] + w[:, 1] + w[:, 2])[:, None]
         return idx, w
 
     def _barycentric(self, simplex: np.ndarray, q: np.ndarray) -> np.ndarray:
-        t = self.tri.transform[np.maximum(simplex, 0)]
-        d0, d1 = q[:, 0] - t[:, 2, 0], q[:, 1] - t[:, 2, 1]
-        b0 = t[:, 0, 0] * d0 + t[:, 0, 1] * d1
-        b1 = t[:, 1, 0] * d0 + t[:, 1, 1] * d1
+        s = np.maximum(simplex, 0)
+        t = self._transform  # (6, S): the affine maps of the triangles, one row per coefficient
+        d0, d1 = q[:, 0] - t[4, s], q[:, 1] - t[5, s]
+        b0 = t[0, s] * d0 + t[1, s] * d1
+        b1 = t[2, s] * d0 + t[3, s] * d1
         return np.stack([b0, b1, 1 - b0 - b1], axis=1)
 
     def _clamp_to_hull(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -152,16 +167,24 @@ class DirectionInterpolator:
 
     def weights(self, light_unit, view_unit) -> tuple[np.ndarray, np.ndarray]:
         """(images (P, 9) int32, weights (P, 9) float32): rows sum to one; images of a row with weight > 0 differ."""
-        light_unit = np.asarray(light_unit, float).reshape(-1, 3)
+        light_map = azimuthal_map(light_unit)
         vidx, vw = self.views.weights(view_unit)
-        images = np.zeros((len(vidx), 9), np.int32)
-        weights = np.zeros((len(vidx), 9), np.float32)
-        for a in range(3):
-            for g in np.unique(vidx[:, a]):
-                rows = np.nonzero(vidx[:, a] == g)[0]
-                lidx, lw = self.lights[g].weights(light_unit[rows])
-                images[rows, 3 * a:3 * a + 3] = self.members[g][lidx]
-                weights[rows, 3 * a:3 * a + 3] = lw * vw[rows, a:a + 1]
+        n = len(vidx)
+        images = np.zeros((n, 9), np.int32)
+        weights = np.zeros((n, 9), np.float32)
+        # (pixel, view slot) pairs with a weight, grouped by view: one light lookup per view.
+        flat = np.flatnonzero(vw.ravel() > 0)
+        order = flat[np.argsort(vidx.ravel()[flat].astype(np.int16 if len(self.lights) < 32768 else np.int32),
+                                kind="stable")]
+        groups = vidx.ravel()[order]
+        cuts = np.flatnonzero(groups[1:] != groups[:-1]) + 1
+        for a, b in zip(np.concatenate([[0], cuts]).tolist(), np.concatenate([cuts, [len(order)]]).tolist()):
+            g = int(groups[a])
+            pix, slot = np.divmod(order[a:b], 3)
+            lidx, lw = self.lights[g].weights_mapped(light_map[pix])
+            cols = 3 * slot[:, None] + np.arange(3)[None, :]
+            images[pix[:, None], cols] = self.members[g][lidx]
+            weights[pix[:, None], cols] = lw * vw[pix, slot][:, None]
         return images, weights
 
 
