@@ -7,13 +7,15 @@ not what was sent; "would run" counts those the firmware also understands (a gar
 that does not parse is asked for again).
 
 Rerun: `nice -n 10 .venv/bin/python -m pytest -q -s tests/bench/bench_line_check.py`
-(BTFRIG_LINE_CHECK_LINES sets the number of lines; 10^6 by default, a few minutes).
+(BTFRIG_LINE_CHECK_LINES sets the number of lines; 10^6 by default, a tenth of them for
+the XOR, whose rate is large; about 10 minutes on a loaded machine).
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 import time
 from pathlib import Path
 
@@ -31,16 +33,29 @@ RATES = (0.01, 0.05)
 CHUNK = 50_000
 
 
+_ENDS = re.compile(r"[\r\n]")
+
+
+def _pieces(text: str) -> list[tuple[str, bool]]:
+    """The lines LineReader makes of the bytes (the fast way when no ';', NUL or long piece
+    asks for its rules; the piece after the last line end is still incomplete)."""
+    if ";" in text or "\0" in text or len(text) > 96:
+        reader, out = LineReader(), []
+        for ch in text:
+            done = reader.feed(ch)
+            if done is not None:
+                out.append(done)
+        return out
+    return [(piece, False) for piece in _ENDS.split(text)[:-1]]
+
+
 def _frames(text: str, n: int, crc: bool) -> list[tuple[bool, LineStatus, str]]:
     """What the firmware makes of one line's bytes, each piece a line end cuts off, and
     whether the piece was a numbered line."""
-    reader = LineReader()
     out = []
-    for ch in text:
-        done = reader.feed(ch)
-        if done is not None:
-            state = LineState(last_n=n - 1, crc=crc)
-            out.append((done[0].lstrip(" \t").startswith("N"), *frame_line(*done, state)))
+    for line, too_long in _pieces(text):
+        state = LineState(last_n=n - 1, crc=crc)
+        out.append((line.lstrip(" \t").startswith("N"), *frame_line(line, too_long, state)))
     return out
 
 
@@ -100,7 +115,8 @@ def test_line_check_false_accepts(rig_path: Path, tmp_path: Path) -> None:
     t0 = time.monotonic()
     for rate in RATES:
         for crc in (False, True):
-            r = measure(commands, rate, crc=crc, lines=LINES, seed=17)
+            # The XOR's rate is large enough to see in a tenth of the lines.
+            r = measure(commands, rate, crc=crc, lines=LINES if crc else LINES // 10, seed=17)
             results.append(r)
             length = round(r["mean_len"])
             analytic = (p_at_least(5, length, rate) * 2.0**-32) if crc else p_xor_passes(length, rate)
@@ -110,8 +126,8 @@ def test_line_check_false_accepts(rig_path: Path, tmp_path: Path) -> None:
     wall = time.monotonic() - t0
     write_section("line-check", "\n".join([
         "## Line check: false accepts (`tests/bench/bench_line_check.py`)", "",
-        f"{LINES:,} numbered lines of the filipA x filipA session (mean {results[0]['mean_len']:.0f} bytes with "
-        "the line end), each byte given one flipped bit with the rate's probability (the corrupting relay's "
+        f"{LINES:,} numbered lines (a tenth of them for the XOR) of the filipA x filipA session (mean {results[0]['mean_len']:.0f} bytes with "
+        f"the XOR and the line end, {results[1]['mean_len']:.0f} with the CRC-32), each byte given one flipped bit with the rate's probability (the corrupting relay's "
         "model), framed by the twin's line codec with the line before taken. 'Checked wrong' counts lines "
         "the check passed whose text is not what was sent; 'would run' those the firmware also understands "
         "(the rest it asks for again). Analytic, per line: for the XOR the probability that every bit "

@@ -141,3 +141,78 @@ def test_noisy_link_matrix(rig_path: Path, firmware_elf: Path, tmp_path: Path) -
     write_report(records, lines)
     problems = [p for r in records for p in _problems(r)]
     assert not problems, problems
+
+
+HOST_CELLS = ((0.01, range(3)), (0.05, range(3)))
+HOST_LOG = LOG.with_name("bench-noisy-hosts.jsonl")
+
+
+def write_hosts_report(records: list[dict], job_lines: int) -> None:
+    rows = ["| host | corrupted bytes | finished | right final position | overflows (total) | hangs | "
+            "resend requests, mean | wall s, mean | wrong positions explained by XOR-valid garbles |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for host in ("printcore", "OctoPrint"):
+        for corrupt, _ in HOST_CELLS:
+            cell = [r for r in records if r["host"] == host and r["corrupt"] == corrupt]
+            if not cell:
+                continue
+            wrong = [r for r in cell if not r["right"]]
+            rows.append(f"| {host} | {corrupt:.0%} | {sum(r['finished'] for r in cell)}/{len(cell)} | "
+                        f"{len(cell) - len(wrong)}/{len(cell)} | {sum(r['overflows'] for r in cell)} | "
+                        f"{sum(r['hang'] for r in cell)} | {statistics.mean(r['resends'] for r in cell):.0f} | "
+                        f"{statistics.mean(r['wall_s'] for r in cell):.1f} | "
+                        f"{sum(bool(r['undetectable']) for r in wrong)}/{len(wrong)} |")
+    write_section("noisy-link-hosts", "\n".join([
+        "## Noisy link, third-party hosts (`tests/bench/bench_noisy_link.py::test_third_party_hosts`)", "",
+        f"Printrun's printcore and OctoPrint 1.11 (its own venv) drive a {job_lines}-line job of relative moves "
+        "(`tests/thirdparty_noisy.py`: every move lost, garbled or run twice shows in the end position) on "
+        "the twin, through the corrupting relay (bytes only, no dropped lines: printcore has no reply "
+        "timeout, so a line dropped whole hangs it on any firmware). Three seeds a cell. Overflows are the "
+        "firmware's `echo:Serial receive overflow` lines, counted by the relay; a hang is 30 s without a "
+        "byte from the rig (printcore) or a print not over after 300 s (OctoPrint). Both keep Marlin's "
+        "XOR, so a garble that keeps the XOR and still parses (`A1.666` as `A1.662`) runs as it arrived: "
+        "the last column says how many wrong end positions the relay's log explains that way (our host "
+        "asks for the CRC-32 instead).", "",
+        "Before this change (issue 17's runs, same kind of 300-line job at 1 %): 16 to 37 overflows a "
+        "printcore run and one hang in three; garbles that no longer parsed ran as refusals and their "
+        "moves were lost.", "", *rows, "",
+        "Rerun: `nice -n 10 .venv/bin/python -m pytest -q -s tests/bench/bench_noisy_link.py -k third_party` "
+        "(needs `make octoprint`).", ""]))
+
+
+def test_third_party_hosts(tmp_path: Path) -> None:
+    from tests.octoprint_server import OCTOPRINT_VENV, OctoPrint
+    from tests.thirdparty_noisy import relative_job, run_octoprint, run_printcore
+
+    job = relative_job(300)
+    HOST_LOG.parent.mkdir(parents=True, exist_ok=True)
+    if not os.environ.get("BTFRIG_NOISY_FROM_LOG"):
+        HOST_LOG.write_text("")
+        server = OctoPrint(tmp_path / "octoprint") if (OCTOPRINT_VENV / "bin" / "octoprint").exists() else None
+        try:
+            for host in ("printcore", "OctoPrint"):
+                if host == "OctoPrint" and server is None:
+                    continue
+                for corrupt, seeds in HOST_CELLS:
+                    for seed in seeds:
+                        with TwinRig() as twin:
+                            if host == "printcore":
+                                run = run_printcore(twin, job, corrupt=corrupt, drop=0.0, seed=seed, hang_s=30.0)
+                            else:
+                                run = run_octoprint(server, twin, job, corrupt=corrupt, drop=0.0, seed=seed)
+                        rec = {"host": host, "corrupt": corrupt, "seed": seed, "finished": run.finished,
+                               "hang": run.hang, "right": run.right_position, "overflows": run.overflows,
+                               "resends": run.resend_requests, "wall_s": run.wall_s,
+                               "undetectable": run.undetectable[:3], "note": run.note,
+                               "final": run.final_steps, "want": run.want_steps}
+                        with HOST_LOG.open("a") as f:
+                            f.write(json.dumps(rec) + "\n")
+                        print(rec, flush=True)
+        finally:
+            if server is not None:
+                server.stop()
+    records = [json.loads(line) for line in HOST_LOG.read_text().splitlines() if line.strip()]
+    write_hosts_report(records, len(job.lines))
+    assert all(r["overflows"] == 0 for r in records), [r for r in records if r["overflows"]]
+    # A wrong end position only where an XOR-valid garble that still parses explains it.
+    assert all(r["right"] or r["undetectable"] for r in records if r["finished"])
