@@ -173,9 +173,12 @@ def write_hosts_report(records: list[dict], job_lines: int) -> None:
         "XOR, so a garble that keeps the XOR and still parses (`A1.666` as `A1.662`) runs as it arrived: "
         "the last column says how many wrong end positions the relay's log explains that way (our host "
         "asks for the CRC-32 instead).", "",
-        "Before this change (issue 17's runs, same kind of 300-line job at 1 %): 16 to 37 overflows a "
-        "printcore run and one hang in three; garbles that no longer parsed ran as refusals and their "
-        "moves were lost.", "", *rows, "",
+        "Before this change: issue 17 reports 16 to 37 overflows a printcore run at 1 % and one hang in "
+        "three, garbles that no longer parsed run as refusals and their moves lost. Measured once at "
+        "commit dc08ebf (the parent of this work: `git worktree add /tmp/old dc08ebf`, the same job, "
+        "seeds 0-2 at 1 %, bytes only): 0 of 3 finished, 3 hangs after 33-34 s (a line end flipped "
+        "into another byte, and printcore's reader thread stopping at a quoted garbled byte it could "
+        "not decode as UTF-8), 0 overflows before the hang, every end position wrong.", "", *rows, "",
         "Rerun: `nice -n 10 .venv/bin/python -m pytest -q -s tests/bench/bench_noisy_link.py -k third_party` "
         "(needs `make octoprint`).", ""]))
 
