@@ -100,16 +100,17 @@ def test_render_speed_and_memory(tmp_path):
     t = time.perf_counter()
     render(btf.subset(np.arange(len(btf))), scene)
     fresh_s = time.perf_counter() - t
-    times = []
+    times, cpu = [], []
     for _ in range(FRAMES):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         frame = render(btf, scene)
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
     load.append(os.getloadavg()[0])
     median = statistics.median(times)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     reference, mask = render_reference(btf, scene)
-    reference_s = time.perf_counter() - t
+    reference_s, reference_cpu = time.perf_counter() - t, time.process_time() - c
     load.append(os.getloadavg()[0])
     assert np.array_equal(mask, frame.mask) and np.array_equal(first.radiance, frame.radiance)
     diff = np.abs(frame.radiance - reference)
@@ -130,13 +131,16 @@ One 1920 × 1080 frame of the default sphere scene ({frame.stats['pixels']} pixe
 {frame.stats['taps']} taps) from the 484-capture pre-scan at 256² (the synthetic truth, read
 from its textures.zarr; {truth_note}):
 
-| what | time |
+| what | wall time |
 |---|---|
 | first frame: casts the rays, builds the interpolator, reads {first.stats['images_used']} images and builds their mip atlases | {first_s:.2f} s |
 | a new BTF object over the same images (interpolator rebuilt; rays and atlases cached) | {fresh_s:.2f} s |
 | a frame, median of {FRAMES} (rays, interpolator and atlases cached: weights and lookups redone) | {median:.2f} s (target {TARGET_S:.0f} s: {'met' if median < TARGET_S else 'NOT met'}) |
 | plain NumPy reference (`btfrig.render.reference`), same BTF and scene | {reference_s:.1f} s |
 | ratio reference / frame | {ratio:.1f} × (target ≥ 10 ×: {'met' if ratio >= 10 else 'NOT met'}) |
+
+CPU seconds (this process, all threads), less sensitive to the load than the wall time: a
+frame {statistics.median(cpu):.2f} CPU-s (median), the reference {reference_cpu:.1f} CPU-s.
 
 The two frames agree: the largest difference is {max_rel:.3%} of the brightest pixel, the
 mean {mean_rel:.5%}.
