@@ -14,7 +14,7 @@ import sys
 from importlib.metadata import entry_points
 
 # Order is the order of `btfrig --help`; entry-point commands follow, by name.
-COMMAND_MODULES = ("plan", "session", "rig", "serve", "calibrate", "process", "export", "iqm")
+COMMAND_MODULES = ("plan", "session", "rig", "camera", "serve", "calibrate", "process", "export", "iqm")
 ENTRY_POINT_GROUP = "btfrig.commands"
 
 

@@ -181,6 +181,9 @@ class Camera(_Strict):
     buffer_frames: Annotated[int, Field(ge=1, le=256)]
     write_s: Seconds
     shutter: Literal["ml-l3"]
+    # The camera check (btfrig.camera) refuses a camera set otherwise; absent: any fixed value.
+    iso: Annotated[int, Field(ge=50, le=204800)] | None = None
+    aperture_f: Annotated[float, Field(ge=0.7, le=64)] | None = None
 
     @field_validator("direction")
     @classmethod

@@ -31,6 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="write a synthetic RAW (DNG) into DIR at every shutter event")
     s.add_argument("--camera-downscale", type=int, choices=(1, 2, 4, 8), default=4, metavar="N",
                    help="photosites binned per pixel side: 4 (default) gives 1504 x 1004, 8 a quick 752 x 502")
+    s.add_argument("--camera-config", type=Path, default=None, metavar="JSON",
+                   help="with --camera: the simulated body's settings, libgphoto2 widget name -> value, over "
+                        "a D750 set up for the rig (btfrig_sim.camera_menu, docs/camera.md)")
     s.add_argument("--realtime", action="store_true", help="simavr: run at real time instead of as fast as possible")
     s.add_argument("--speed", type=float, default=1.0, help="twin: simulated seconds per wall second while idle")
     s.add_argument("--control", action="store_true",
@@ -46,8 +49,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"btfrig sim: error: --speed must be a finite number >= 0, got {args.speed}", file=sys.stderr)
         return 1
     try:
+        config = None
+        if args.camera_config is not None:
+            from btfrig.config_yaml import parse_yaml, read_bytes
+
+            path = args.camera_config
+            config = parse_yaml(read_bytes(path, "camera config"), path, "camera config")
+            if not isinstance(config, dict) or not all(isinstance(v, (str, int, float)) for v in config.values()):
+                raise BtfrigError(f"{path}: a camera config is one mapping of widget name -> value")
         return serve(firmware=args.firmware, rig_path=args.rig, camera_dir=args.camera,
                      camera_downscale=args.camera_downscale, realtime=args.realtime, speed=args.speed,
+                     camera_config=config,
                      control_in=sys.stdin if args.control else None)
     except BtfrigError as exc:
         print(f"btfrig sim: error: {' '.join(str(exc).split())}", file=sys.stderr)

@@ -49,14 +49,16 @@ class CameraWorker:
     """
 
     def __init__(self, rig: Rig, model: RigModel, out_dir: Path, emit: Callable[[dict], None], *,
-                 downscale: int = 4) -> None:
+                 downscale: int = 4, config: dict | None = None) -> None:
         from btfrig_sim.camera import SyntheticCamera  # heavy: only when a camera is asked for
+        from btfrig_sim.camera_menu import CameraMenu
 
         try:
             out_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:  # say which folder, not a traceback
             raise BtfrigError(f"camera folder {out_dir}: cannot create it: {exc.strerror or exc}") from None
         self.camera = SyntheticCamera(rig, out_dir, seed=0, downscale=downscale)
+        self.menu = CameraMenu(rig, out_dir, overrides=config)
         self.model = model
         self.light_on = False
         self.scene = Scene()
@@ -81,7 +83,15 @@ class CameraWorker:
             self.light_on = bool(ev["on"])
         elif kind == "exposure":
             if ev["k"] == 0:
-                self._open = {"frame": ev["frame"], "sim_time_s": float(ev["t"]), "scene": self.scene, "samples": []}
+                if not self.menu.accepts_trigger(float(ev["t"])):
+                    # Remote mode has ended (btfrig_sim.camera_menu): the body took no picture.
+                    with self._lock:
+                        self._failed.add(int(ev["frame"]))
+                    self._open = None
+                    self._emit({"ev": "camera_ignored", "t": ev["t"], "frame": ev["frame"], "why": "remote mode ended"})
+                    return
+                self._open = {"frame": ev["frame"], "sim_time_s": float(ev["t"]), "scene": self.scene, "samples": [],
+                              "exif": self.menu.exif()}
             job = self._open
             if job is None or job["frame"] != ev["frame"]:
                 return  # opened before this camera was listening
@@ -108,6 +118,7 @@ class CameraWorker:
             p = scene.pose
             pose = TargetPose.tilted(p.get("rx", 0.0), p.get("ry", 0.0), p.get("rz", 0.0),
                                      (p.get("x", 0.0), p.get("y", 0.0), p.get("z", 0.0)))
+        self.camera.exif_settings = job.get("exif")
         return self.camera.capture_window(scene.kind, job["samples"], job["sim_time_s"], pose=pose,
                                           holder=scene.holder, steps_during=job["steps_during"], publish=False)
 
@@ -161,11 +172,12 @@ class SimServer:
 
     def __init__(self, *, firmware: Path | None, rig_path: Path | None, camera_dir: Path | None,
                  realtime: bool = False, speed: float = 1.0, camera_downscale: int = 4,
-                 emit: Callable[[dict], None]) -> None:
+                 emit: Callable[[dict], None], camera_config: dict | None = None) -> None:
         rig = load_rig(rig_path)
         self.model = rig_model(rig)
         self._emit = emit
-        self.camera = CameraWorker(rig, self.model, camera_dir, emit, downscale=camera_downscale) if camera_dir else None
+        self.camera = (CameraWorker(rig, self.model, camera_dir, emit, downscale=camera_downscale, config=camera_config)
+                       if camera_dir else None)
         if firmware is not None:
             from .simavr import SimavrRig
 
@@ -221,7 +233,7 @@ RIG_CONTROL = ("reset", "stall", "endstop", "uart")
 
 
 def serve(*, firmware: Path | None, rig_path: Path | None, camera_dir: Path | None, realtime: bool = False,
-          camera_downscale: int = 4, speed: float = 1.0, out: TextIO = sys.stdout,
+          camera_downscale: int = 4, speed: float = 1.0, out: TextIO = sys.stdout, camera_config: dict | None = None,
           control_in: TextIO | None = None, stop: threading.Event | None = None) -> int:
     """`btfrig sim serve`: `serial: PATH` first, then one JSON line per event; control
     commands are read from `control_in` one per line (its end stops nothing)."""
@@ -239,7 +251,7 @@ def serve(*, firmware: Path | None, rig_path: Path | None, camera_dir: Path | No
                 print(json.dumps(ev), file=out, flush=True)
 
     server = SimServer(firmware=firmware, rig_path=rig_path, camera_dir=camera_dir, realtime=realtime,
-                       speed=speed, camera_downscale=camera_downscale, emit=emit)
+                       speed=speed, camera_downscale=camera_downscale, emit=emit, camera_config=camera_config)
     with lock:
         print(f"serial: {server.path}", file=out, flush=True)
         for ev in pending:

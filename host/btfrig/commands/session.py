@@ -32,7 +32,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         s.add_argument("--device", required=required, metavar="PORT|sim",
                        help="the board's serial port, or `sim` to start a simulated rig with its camera")
         s.add_argument("--firmware", metavar="ELF", help="with --device sim: run this firmware ELF in simavr (default: the twin)")
-        s.add_argument("--frames", metavar="DIR", help="the folder the camera's files arrive in (needed with a PORT)")
+        s.add_argument("--frames", metavar="DIR", help="the folder the camera's files arrive in (with a PORT: this "
+                                                       "or --camera)")
+        s.add_argument("--camera", metavar="gphoto2[:MODEL[@PORT]]",
+                       help="download the frames from the camera through libgphoto2, after the camera check "
+                            "(docs/camera.md); with --device sim, the simulated camera's card")
         s.add_argument("--sim-option", action="append", default=[], metavar="ARG",
                        help="with --device sim: one more argument for `btfrig sim serve` (repeatable)")
 
@@ -117,7 +121,7 @@ def run_new(args: argparse.Namespace) -> int:
 
     try:
         rig_file = args.rig or load_plan(args.plan).rig_path
-        spec = device_spec(args.device, firmware=args.firmware, frames=args.frames)
+        spec = device_spec(args.device, firmware=args.firmware, frames=args.frames, camera=args.camera)
         dataset = Dataset.create(args.out, plan_file=args.plan, rig_file=rig_file)
         if args.darks < 0:
             raise BtfrigError(f"--darks must be 0 or more, got {args.darks}")
@@ -136,7 +140,7 @@ def run_resume(args: argparse.Namespace) -> int:
             print(f"btfrig session: {dataset.root} is complete; nothing to resume")
             return 0
         if args.device:
-            spec = device_spec(args.device, firmware=args.firmware, frames=args.frames)
+            spec = device_spec(args.device, firmware=args.firmware, frames=args.frames, camera=args.camera)
         elif state.device:
             spec = dict(state.device)
             if args.frames:
@@ -149,19 +153,45 @@ def run_resume(args: argparse.Namespace) -> int:
 
 
 def _drive(dataset, spec: dict, options, args: argparse.Namespace) -> int:
-    from btfrig.session import RunEngine, WatchedFolder, open_device
+    from btfrig.session import RunEngine, open_device, open_frames
 
     device = open_device(dataset, spec, sim_args=args.sim_option)
     try:
-        engine = RunEngine(dataset, connect=device.connect, frames=WatchedFolder(device.frames_dir),
-                           device=spec, options=options)
+        frames = open_frames(dataset, spec, device)
+        if spec.get("camera"):
+            _camera_check(dataset, spec, frames)
+            if args.frame_retries is None:
+                options.frame_retries = 1  # a camera that gave no frame is retaken once, then asked why
+        engine = RunEngine(dataset, connect=device.connect, frames=frames, device=spec, options=options)
         return _supervise(engine, no_progress=args.no_progress)
     finally:
         device.close()
 
 
+def _camera_check(dataset, spec: dict, frames) -> None:
+    """The camera check before the first move: printed, refused with what to change, and
+    its reading kept in the device record (so the journal and the manifest have it)."""
+    from btfrig.camera import camera_check, check_report, expected_for, refused
+    from btfrig.session import plan_shots
+
+    rig, plan = dataset.load()
+    shots = plan_shots(plan, darks=dataset.state().darks if dataset.journal_path.exists() else 2)
+    settings, items = camera_check(frames.camera, expected_for(rig, frames=len(shots)))
+    for item in items:
+        if item.level != "ok":
+            print(f"camera check: {item.level}: {item.message}", file=sys.stderr)
+    bad = refused(items)
+    if bad:
+        frames.close()
+        raise BtfrigError(f"camera check refused {frames.camera.model}: " + "; ".join(i.message for i in bad))
+    spec["camera"] = {**spec["camera"], **check_report(frames.camera, settings, items)}
+    frames.expect(settings)
+
+
 def _supervise(engine, *, no_progress: bool) -> int:
     """Runs the engine in its thread; this thread shows progress and handles Ctrl-C."""
+    from btfrig.session.faults import SELF_CLEARING
+
     interrupts = {"n": 0}
 
     def on_sigint(signum, frame) -> None:
@@ -185,7 +215,9 @@ def _supervise(engine, *, no_progress: bool) -> int:
                     prompted = True
                     fault = engine.status()["fault"] or {}
                     progress.say(f"PAUSED: {fault.get('message', 'paused')}\n  what to do: {fault.get('todo', '')}")
-                    if sys.stdin.isatty():
+                    if fault.get("code") in SELF_CLEARING:
+                        progress.say("  waiting: the session goes on by itself (Ctrl-C pauses for good)")
+                    elif sys.stdin.isatty():
                         progress.say("  Enter resumes here; Ctrl-C aborts (`btfrig session resume` continues later)")
                         interrupts["n"] = 1
                         threading.Thread(target=_resume_on_enter, args=(engine,), daemon=True).start()

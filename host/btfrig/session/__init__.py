@@ -27,7 +27,7 @@ btfrig.session.dataset; the manifest: btfrig.session.manifest.
 from __future__ import annotations
 
 from .dataset import DATASET_FORMAT, Dataset, DatasetError, SessionState, Shot, plan_shots
-from .device import DeviceError, PortDevice, SimDevice, device_spec
+from .device import CARD_DIR, DeviceError, PortDevice, SimDevice, device_spec, sim_card_camera
 from .engine import STATES, RunEngine, SessionOptions
 from .events import EventBus, make_event
 from .faults import Fault, SessionFault
@@ -37,15 +37,32 @@ from .manifest import build_manifest, write_manifest
 
 
 def open_device(dataset: Dataset, spec: dict, *, sim_args: list[str] | None = None) -> "PortDevice | SimDevice":
-    """The device of `spec` (see `device_spec`); a simulator writes frames into dataset/incoming."""
+    """The device of `spec` (see `device_spec`); a simulator writes frames into dataset/incoming,
+    or with a camera (``spec["camera"]``) onto its card, dataset/CARD_DIR."""
     if spec["kind"] == "sim":
+        if spec.get("camera"):
+            card = dataset.root / CARD_DIR
+            spec["camera"] = sim_card_camera(spec, card)
+            return SimDevice({**spec, "frames": str(card)}, rig_file=dataset.rig_path, frames_dir=card,
+                             extra_args=sim_args)
         return SimDevice(spec, rig_file=dataset.rig_path, frames_dir=dataset.incoming, extra_args=sim_args)
     return PortDevice(spec)
+
+
+def open_frames(dataset: Dataset, spec: dict, device: "PortDevice | SimDevice") -> FrameSource:
+    """Where the session's frames come from: the camera through libgphoto2 when the spec
+    names one (btfrig.camera.tether, downloading into dataset/incoming), else the folder."""
+    if not spec.get("camera"):
+        return WatchedFolder(device.frames_dir)
+    from btfrig.camera.connection import open_camera
+    from btfrig.camera.tether import TetheredCamera
+
+    return TetheredCamera(open_camera(spec["camera"]), dataset.incoming)
 
 
 __all__ = [
     "DATASET_FORMAT", "Dataset", "DatasetError", "DeviceError", "EventBus", "Fault", "FrameCheck", "FrameSource",
     "GPhoto2Source", "Journal", "JournalError", "PortDevice", "RunEngine", "STATES", "SessionFault",
     "SessionOptions", "SessionState", "Shot", "SimDevice", "WatchedFolder", "build_manifest", "check_frame",
-    "device_spec", "make_event", "open_device", "plan_shots", "read_journal", "write_manifest",
+    "device_spec", "make_event", "open_device", "open_frames", "plan_shots", "read_journal", "write_manifest",
 ]

@@ -1,7 +1,10 @@
 """The device a session runs on: a serial port, or a simulated rig the runner starts.
 
 ``--device PORT`` is a board on a serial port (``/dev/ttyACM0``, a pty); its camera's
-files arrive in the folder given by ``--frames``. ``--device sim`` starts ``btfrig sim
+files arrive in the folder given by ``--frames``, or are downloaded from the camera
+through libgphoto2 with ``--camera gphoto2[:MODEL[@PORT]]`` (btfrig.camera). With
+``--device sim --camera gphoto2`` the simulated camera writes to a card folder
+(`CARD_DIR` in the dataset) that libgphoto2's Directory Browse driver serves. ``--device sim`` starts ``btfrig sim
 serve`` (the twin, or with ``--firmware ELF`` the firmware in simavr) with the dataset's
 rig file and its synthetic camera writing into the dataset's incoming/ folder, and stops
 it when the session ends (or when the runner dies: the simulator is told to stop with
@@ -22,33 +25,58 @@ import threading
 from collections import deque
 from pathlib import Path
 
+from btfrig.camera.connection import DIRECTORY_MODEL, parse_camera_arg
 from btfrig.errors import BtfrigError
 from btfrig.link.riglink import RigLink
+
+CARD_DIR = ".camera-card"  # in a simulated session's dataset: the simulated camera's card
+# ... and the simulated USB cable: a symbolic link to the card, the folder libgphoto2's
+# Directory Browse driver serves (`disk:` port). Removing it unplugs the camera from the
+# host while the camera itself still writes its card, as a real one does.
+USB_LINK = ".camera-usb"
 
 
 class DeviceError(BtfrigError):
     """The device could not be reached or started."""
 
 
-def device_spec(device: str, *, firmware: str | Path | None = None, frames: str | Path | None = None) -> dict:
-    """What the dataset remembers about its device (JSON-able)."""
+def device_spec(device: str, *, firmware: str | Path | None = None, frames: str | Path | None = None,
+                camera: str | None = None) -> dict:
+    """What the dataset remembers about its device (JSON-able). `camera`:
+    ``gphoto2[:MODEL[@PORT]]``, the camera through libgphoto2 (fired by the IR shutter)."""
     if device == "sim":
         spec: dict = {"kind": "sim", "firmware": str(Path(firmware).resolve()) if firmware else None}
     else:
         if firmware:
             raise DeviceError("--firmware goes with --device sim (a real board runs the firmware it was flashed with)")
         spec = {"kind": "port", "port": device}
+    if camera is not None:
+        if frames is not None:
+            raise DeviceError("--camera and --frames are two ways to get the frames: give one")
+        spec["camera"] = {"kind": "gphoto2", **parse_camera_arg(camera), "trigger": "firmware-ir"}
     if frames is not None:
         spec["frames"] = str(Path(frames).resolve())
-    elif spec["kind"] == "port":
-        raise DeviceError(f"--device {device}: say where the camera's files arrive with --frames DIR")
+    elif spec["kind"] == "port" and camera is None:
+        raise DeviceError(f"--device {device}: say where the camera's files arrive with --frames DIR, "
+                          "or take them from the camera with --camera gphoto2")
     return spec
+
+
+def sim_card_camera(spec: dict, card: Path) -> dict:
+    """A simulated rig's camera: its card served by libgphoto2's Directory Browse driver,
+    through the USB_LINK beside it."""
+    card = Path(card).resolve()
+    card.mkdir(parents=True, exist_ok=True)
+    link = card.parent / USB_LINK
+    if not link.is_symlink():
+        link.symlink_to(card.name, target_is_directory=True)
+    return {**spec["camera"], "model": DIRECTORY_MODEL, "port": f"disk:{link}"}
 
 
 class PortDevice:
     def __init__(self, spec: dict) -> None:
         self.spec = spec
-        self.frames_dir = Path(spec["frames"])
+        self.frames_dir = Path(spec["frames"]) if spec.get("frames") else None  # None: a camera (spec["camera"])
 
     def connect(self) -> RigLink:
         return RigLink(self.spec["port"]).connect()

@@ -48,7 +48,7 @@ from btfrig.planning.capture_time import ShutterTiming
 
 from .dataset import Dataset, SessionState, Shot, plan_shots
 from .events import EventBus, Subscriber, make_event
-from .faults import Fault, SessionAborted, SessionFault
+from .faults import SELF_CLEARING, Fault, SessionAborted, SessionFault, SourceFault
 from .frames import FrameCheck, FrameSource, check_frame
 from .manifest import write_manifest
 from .processing_hook import ProcessingHook
@@ -302,6 +302,9 @@ class RunEngine:
         with self._lock:
             while self._run_state == "paused" and not self._abort:
                 self._wake.wait(0.5)
+                if self._source_recovered():
+                    self._pause_reason = None
+                    self._set_state("running")
             if self._abort:
                 raise SessionAborted(f"{self._abort_status} by the operator while paused")
             overrides, self._resume_overrides = self._resume_overrides, {}
@@ -312,13 +315,19 @@ class RunEngine:
             setattr(self.options, key, value)
         self._emit("resumed", overrides=overrides)
 
+    def _source_recovered(self) -> bool:
+        """A frame source's fault that ends by itself (SELF_CLEARING) has ended."""
+        fault = self._fault
+        recovered = getattr(self.frames, "recovered", None)
+        return bool(fault and fault.code in SELF_CLEARING and recovered and recovered(fault.code))
+
     def _on_fault(self, fault: Fault) -> None:
         self._emit("fault", code=fault.code, message=fault.message, todo=fault.todo)
         if fault.needs_homing:
             self._needs_homing = True
             if fault.code in ("board_reset", "board_lost"):
                 self._close_link()
-        if fault.code not in ("frame_missing", "frame_corrupt", "disk_full"):
+        if fault.code not in ("frame_missing", "frame_corrupt", "disk_full", "camera_lost", "camera_settings"):
             self._drain_frames(fault_pending=True)
         self._pause(fault)
 
@@ -738,6 +747,8 @@ class RunEngine:
         self._send(f"G4 P{WAIT_DWELL_MS}" if dwell else "M105")
 
     def _match(self, item: FrameCheck | BaseException) -> None:
+        if isinstance(item, SourceFault):
+            return self._source_fault(item)
         if isinstance(item, BaseException):
             raise SessionFault("frame_corrupt", f"reading the camera's folder {self.frames.folder} failed: {item}")
         check = item
@@ -773,6 +784,20 @@ class RunEngine:
                    file=str(dest.relative_to(self.dataset.root)), sha256=check.sha256, bytes=check.size,
                    camera_file=check.path.name, capture_time=check.capture_time, capture_ts=check.capture_ts,
                    width=check.width, height=check.height, wait_s=round(time.time() - pending.fired, 3))
+
+    def _source_fault(self, fault: SourceFault) -> None:
+        """The frame source's fault (btfrig.session.faults.SourceFault) pauses the run;
+        stored frames it names (taken with changed settings) are retaken."""
+        names = set(fault.camera_files)
+        shots = [r["shot"] for r in self._records if r.get("type") == "frame_stored"
+                 and r.get("camera_file") in names and r.get("shot") in self._state.stored]
+        if shots:
+            self._emit("invalidated", shots=shots, reason=fault.code, camera_files=sorted(names))
+        elif names:
+            # The frames it names were set aside (leftovers of an earlier run): none is kept.
+            self._emit("camera_note", code=fault.code, message=str(fault), camera_files=sorted(names))
+            return
+        raise SessionFault(fault.code, str(fault))
 
     def _reject(self, check: FrameCheck, reason: str, shot: Shot | None, *, emit: bool = True) -> Path:
         dest = self.dataset.reject(check.path, reason)
@@ -818,8 +843,10 @@ class RunEngine:
             if self._state.attempts.get(p.shot.key, 0) > self.options.frame_retries:
                 worst = p
         if worst is not None:
+            why = getattr(self.frames, "why_missing", None)  # what the camera itself says, where it can
             raise SessionFault("frame_missing", f"{worst.shot.key}: no frame from the camera within "
-                                                f"{self.options.frame_timeout_s:g} s, {worst.attempt} shots in a row")
+                                                f"{self.options.frame_timeout_s:g} s, {worst.attempt} shots in a row"
+                                                + (f": {why()}" if why else ""))
 
     def _drain_frames(self, *, fault_pending: bool = False) -> None:
         """Waits until every fired shot has its frame (or is found missing)."""

@@ -37,7 +37,17 @@ WHAT_TO_DO = {
                           "stands is unknown: turn it to its zero mark and resume with --turntable-deg 0 "
                           "(or give the angle it stands at)", True),
     "operator": ("paused by the operator: resume when ready", False),
+    "camera_lost": ("the camera stopped answering over USB (cable out, camera off or asleep): plug it in and "
+                    "turn it on; the session goes on by itself once it answers, and downloads what the "
+                    "camera took meanwhile", False),
+    "camera_settings": ("a camera setting changed between frames (a dial turned, a menu changed): set it back "
+                        "(docs/camera.md), then resume; the frames taken with the changed setting are retaken",
+                        False),
 }
+
+# Faults a frame source may raise that end by themselves: the engine resumes once the
+# source says so (its `recovered(code)`), without waiting for the operator.
+SELF_CLEARING = ("camera_lost",)
 
 
 @dataclass(frozen=True)
@@ -68,6 +78,18 @@ class SessionFault(BtfrigError):
             raise ValueError(f"unknown fault code {code!r}")
         super().__init__(message)
         self.fault = Fault(code, message)
+
+
+class SourceFault(BtfrigError):
+    """Raised by a frame source's `poll()`: the engine pauses with this fault.
+    `camera_files` names frames the source reported whose shots must be retaken."""
+
+    def __init__(self, code: str, message: str, *, camera_files: list[str] | None = None) -> None:
+        if code not in WHAT_TO_DO:
+            raise ValueError(f"unknown fault code {code!r}")
+        super().__init__(message)
+        self.code = code
+        self.camera_files = list(camera_files or [])
 
 
 class SessionAborted(BtfrigError):

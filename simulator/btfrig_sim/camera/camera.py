@@ -223,6 +223,7 @@ class SyntheticCamera:
         corners_px = np.array([[0, 0], [self.intrinsics.width - 1, 0], [0, self.intrinsics.height - 1], [self.intrinsics.width - 1, self.intrinsics.height - 1]], float)
         self._max_field_radius = float(np.max(np.hypot(*self.intrinsics.undistort(self.intrinsics.pixel_to_normalised(corners_px)).T)))
         self._lock = threading.Lock()
+        self.exif_settings: dict | None = None  # the body's menu for the next frames' EXIF (btfrig_sim.camera_menu)
         self._parts: dict[Path, Path] = {}  # frames written with publish=False -> their temporary file
         self._next_frame = self._first_free_frame()
 
@@ -569,6 +570,7 @@ class SyntheticCamera:
                 colour=self.colour,
                 focal_length_mm=self.rig.camera.focal_length_mm,
                 description=description,
+                settings=self.exif_settings,
             )
             path = self.out_dir / f"DSC_{frame:04d}.dng"
             try:

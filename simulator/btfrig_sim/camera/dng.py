@@ -37,6 +37,9 @@ def _srational_matrix(m: np.ndarray) -> list[tuple[int, int]]:
     return [(int(round(v * 10000)), 10000) for v in np.asarray(m).ravel()]
 
 
+_WHITE_BALANCE = (0xA403, (3, 2))  # Exif 2.3 WhiteBalance (SHORT): pidng has no name for it
+
+
 def capture_datetime(sim_time_s: float) -> tuple[str, str]:
     """EXIF DateTime ("YYYY:MM:DD HH:MM:SS") and SubsecTime (milliseconds) of a capture."""
     stamp = SIM_EPOCH + dt.timedelta(seconds=float(sim_time_s))
@@ -54,8 +57,11 @@ def encode_dng(
     colour: CameraColour,
     focal_length_mm: float,
     description: dict,
+    settings: dict | None = None,
 ) -> bytes:
-    """The DNG file's bytes for a (H, W) uint16 RGGB mosaic."""
+    """The DNG file's bytes for a (H, W) uint16 RGGB mosaic. `settings` (the body's menu,
+    btfrig_sim.camera_menu): iso, f_number, exposure_program, white_balance for the EXIF."""
+    settings = settings or {}
     if raw.dtype != np.uint16 or raw.ndim != 2:
         raise ValueError(f"raw frame must be a 2-D uint16 array, got {raw.dtype} {raw.shape}")
     h, w = raw.shape
@@ -83,7 +89,13 @@ def encode_dng(
     t.set(Tag.UniqueCameraModel, f"{MAKE} {model}")
     t.set(Tag.ExposureTime, [_rational(exposure_s)])
     t.set(Tag.FocalLength, [_rational(focal_length_mm)])
-    t.set(Tag.PhotographicSensitivity, [100])
+    t.set(Tag.PhotographicSensitivity, [int(settings.get("iso", 100))])
+    if "f_number" in settings:
+        t.set(Tag.FNumber, [_rational(float(settings["f_number"]))])
+    if "exposure_program" in settings:
+        t.set(Tag.ExposureProgram, [int(settings["exposure_program"])])
+    if "white_balance" in settings:
+        t.set(_WHITE_BALANCE, [int(settings["white_balance"])])
     t.set(Tag.DateTime, date)
     t.set(Tag.DateTimeOriginal, date)
     t.set(Tag.SubsecTimeOriginal, subsec)
