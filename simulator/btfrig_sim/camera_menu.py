@@ -52,6 +52,7 @@ class CameraMenu:
         self.path = Path(card_dir) / CONFIG_FILE
         config = default_config(rig)
         config.update({str(k): str(v) for k, v in (overrides or {}).items()})
+        self._stamp = 0
         write_atomic(self.path, (json.dumps(config, indent=1, sort_keys=True) + "\n").encode(), parents=True)
         self._stamp = self._mtime()
         self._last_trigger: float | None = None
@@ -61,8 +62,8 @@ class CameraMenu:
     def _mtime(self) -> int:
         try:
             return os.stat(self.path).st_mtime_ns
-        except FileNotFoundError:
-            return 0
+        except OSError:  # the card went away: the body keeps the settings it had
+            return self._stamp
 
     def current(self) -> dict[str, str]:
         """The settings now (the file read again if it changed: a dial was turned)."""

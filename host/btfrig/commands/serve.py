@@ -23,6 +23,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="with --device sim: run this firmware ELF in simavr instead of the Python twin")
     p.add_argument("--frames", type=Path, default=None, metavar="DIR",
                    help="with a real port: the folder where the tethered camera's files arrive")
+    p.add_argument("--camera", default=None, metavar="gphoto2[:MODEL[@PORT]]",
+                   help="take the frames from the camera through libgphoto2, checked before each session "
+                        "(docs/camera.md); with --device sim, the simulated camera's card")
     p.add_argument("--data", type=Path, default=Path("btfrig-data"), metavar="DIR",
                    help="where datasets and plans live; nothing outside it is ever served (default: ./btfrig-data)")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
@@ -57,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         options.frame_timeout_s = args.frame_timeout
     try:
         daemon = Daemon(rig_path=args.rig, device=args.device, data_dir=args.data, firmware=args.firmware,
-                        frames=args.frames, options=options)
+                        frames=args.frames, options=options, camera=args.camera)
         token_file = args.token_file or daemon.data_dir / ".token"
         token, created = load_or_create_token(token_file)
         daemon.open()

@@ -20,7 +20,7 @@ import btfrig
 from btfrig.errors import BtfrigError, ConfigError
 
 from .auth import TokenGuard
-from .routes import calibrations, datasets, events, meta, plans, rig, sessions
+from .routes import calibrations, camera, datasets, events, meta, plans, rig, sessions
 from .models import Problem
 from .service import Conflict, Daemon, NotFound
 
@@ -54,6 +54,7 @@ def create_app(daemon: Daemon, token: str) -> FastAPI:
     write = [Depends(guard.require_token)]
     app.include_router(meta.router(read), prefix="/api")
     app.include_router(rig.router(read, write), prefix="/api/rig")
+    app.include_router(camera.router(read), prefix="/api/camera")
     app.include_router(plans.router(read, write), prefix="/api/plans")
     app.include_router(sessions.router(read, write), prefix="/api/sessions")
     app.include_router(sessions.prompts_router(write), prefix="/api/prompts")

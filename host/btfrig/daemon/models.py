@@ -55,6 +55,26 @@ class RigStatus(BaseModel):
     light: bool | None = None
 
 
+class CameraCheckItem(BaseModel):
+    key: str
+    level: Literal["ok", "warn", "refuse"]
+    message: str
+
+
+class CameraStatus(BaseModel):
+    """The camera check (docs/camera.md): now, or the running session's before its first move."""
+
+    configured: bool
+    busy_with_session: str | None
+    model: str | None
+    port: str | None
+    trigger: str | None
+    settings: dict | None
+    check: list[CameraCheckItem]
+    refused: bool | None
+    error: str | None
+
+
 class MoveRequest(Body):
     """Move to absolute joint positions: give degrees or steps, for some or all joints."""
 

@@ -19,8 +19,10 @@ from pathlib import Path
 
 from btfrig.errors import BtfrigError
 from btfrig.rig import Rig, load_rig
-from btfrig.session import (Dataset, RunEngine, SessionOptions, WatchedFolder, device_spec, read_journal)
-from btfrig.session.device import PortDevice, SimDevice
+from btfrig.session import (Dataset, RunEngine, SessionOptions, device_spec, read_journal)
+from btfrig.session.device import CARD_DIR, PortDevice, SimDevice, sim_card_camera
+
+from .camera import session_frames
 
 from .calibrations import Calibrations
 from .event_hub import EventHub
@@ -48,7 +50,7 @@ class BadField(ValueError):
 
 class Daemon:
     def __init__(self, *, rig_path: Path | None, device: str, data_dir: Path, firmware: Path | None = None,
-                 frames: Path | None = None, options: SessionOptions | None = None) -> None:
+                 frames: Path | None = None, options: SessionOptions | None = None, camera: str | None = None) -> None:
         self.rig: Rig = load_rig(rig_path)
         self.rig_path = Path(self.rig.path)
         self.data_dir = Path(data_dir).resolve()
@@ -57,8 +59,8 @@ class Daemon:
         self.plans = PlanStore(self.data_dir / "plans", self.rig)
         self.prompts = PromptBoard(self.hub)
         self.options = options or SessionOptions()
-        self.spec = device_spec(device, firmware=firmware,
-                                frames=frames if device != "sim" else self.data_dir / ".incoming")
+        self.spec = device_spec(device, firmware=firmware, camera=camera,
+                                frames=frames if device != "sim" or camera else self.data_dir / ".incoming")
         self.device_name = "simulator" + (" (firmware in simavr)" if firmware else " (twin)") if device == "sim" else device
         self._device: PortDevice | SimDevice | None = None
         self._lock = threading.RLock()  # guards the link, the engine and the fields below
@@ -96,6 +98,11 @@ class Daemon:
 
     def _new_device(self) -> PortDevice | SimDevice:
         if self.spec["kind"] == "sim":
+            if self.spec.get("camera"):  # the simulated camera's card, served by libgphoto2 (docs/camera.md)
+                card = self.data_dir / CARD_DIR
+                self.spec["camera"] = sim_card_camera(self.spec, card)
+                return SimDevice({**self.spec, "frames": str(card)}, rig_file=self.rig_path, frames_dir=card,
+                                 control=True)
             # With its control channel, so the page or a test can put a calibration target
             # in front of the simulated camera (`POST /api/sim/scene`).
             return SimDevice(self.spec, rig_file=self.rig_path, frames_dir=Path(self.spec["frames"]), control=True)
@@ -282,9 +289,12 @@ class Daemon:
                 if self._finished(dataset):
                     raise Conflict(f"session {session_id} is complete; nothing to resume")
             self._close_link()
-            engine = RunEngine(dataset, connect=self._connect,
-                               frames=WatchedFolder(self._device.frames_dir), device=self.spec,
-                               options=SessionOptions(**self.options.as_dict()))
+            options = SessionOptions(**self.options.as_dict())
+            try:
+                frames = session_frames(self.spec, dataset, self._device, options)
+            except BtfrigError as exc:  # the camera check refused, or the camera is not there
+                raise Conflict(str(exc)) from None
+            engine = RunEngine(dataset, connect=self._connect, frames=frames, device=self.spec, options=options)
             self._engine, self._session_id = engine, session_id
             self._done = {int(k.split(":")[1]) for k in dataset.state().stored if k.startswith("capture:")} \
                 if dataset.journal_path.exists() else set()

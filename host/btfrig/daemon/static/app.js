@@ -164,6 +164,29 @@ function renderRig(rig) {
   $("light").textContent = rig.light === null || rig.light === undefined ? "" : `light ${rig.light ? "on" : "off"}`;
 }
 
+// The camera check (docs/camera.md): on load and on the button, not on every event (it
+// opens the camera).
+async function checkCamera() {
+  try {
+    const cam = await api("GET", "/api/camera");
+    $("camera-model").textContent = cam.model ? `${cam.model} (${cam.trigger})` : "";
+    const st = $("camera-state");
+    st.textContent = !cam.configured ? "none" : cam.error ? "not answering" : cam.refused ? "refused" : "ok";
+    st.className = "pill " + (cam.refused || cam.error ? "paused" : cam.configured ? "running" : "");
+    const list = $("camera-check");
+    list.innerHTML = "";
+    const lines = cam.error ? [{ level: "refuse", message: cam.error }] : cam.check.filter((i) => i.level !== "ok");
+    for (const item of lines) {
+      const li = document.createElement("li");
+      li.className = item.level;
+      li.textContent = `${item.level}: ${item.message}`;
+      list.appendChild(li);
+    }
+  } catch (e) { say(e.message); }
+}
+$("btn-camera").addEventListener("click", checkCamera);
+checkCamera();
+
 async function refresh() {
   state.refreshQueued = false;
   try {

@@ -1,0 +1,67 @@
+"""The daemon's camera (``btfrig serve --camera gphoto2[:MODEL[@PORT]]``): the check
+before a session starts, its frame source, and what ``GET /api/camera`` answers.
+
+While a session runs, the camera is that session's (its frame source holds it open):
+``GET /api/camera`` then answers the check the session ran before its first move, as
+its journal has it, and does not open the camera a second time.
+"""
+
+from __future__ import annotations
+
+from btfrig.errors import BtfrigError
+
+
+class CameraRefused(BtfrigError):
+    """The camera check refused the camera (the message lists what to change)."""
+
+
+def session_frames(spec: dict, dataset, device, options) -> object:
+    """The frame source of a session the daemon starts: with a camera in `spec`, the
+    checked tethered camera (CameraRefused otherwise); else the device's folder."""
+    from btfrig.camera import camera_check, check_report, expected_for, refused
+    from btfrig.session import open_frames, plan_shots
+
+    frames = open_frames(dataset, spec, device)
+    if not spec.get("camera"):
+        return frames
+    rig, plan = dataset.load()
+    darks = dataset.state().darks if dataset.journal_path.exists() else options.darks
+    settings, items = camera_check(frames.camera, expected_for(rig, frames=len(plan_shots(plan, darks=darks))))
+    bad = refused(items)
+    if bad:
+        frames.close()
+        raise CameraRefused(f"camera check refused {frames.camera.model}: " + "; ".join(i.message for i in bad))
+    spec["camera"] = {**spec["camera"], **check_report(frames.camera, settings, items)}
+    frames.expect(settings)
+    options.frame_retries = 1  # a camera that gave no frame is retaken once, then asked why
+    return frames
+
+
+def camera_status(daemon) -> dict:
+    """``GET /api/camera``: the camera check now (or the running session's)."""
+    from btfrig.camera import CameraError, camera_check, check_report, expected_for, open_camera
+
+    cam = daemon.spec.get("camera")
+    out: dict = {"configured": bool(cam), "busy_with_session": daemon.running_session_id(), "model": None,
+                 "port": None, "trigger": cam.get("trigger") if cam else None, "settings": None, "check": [],
+                 "refused": None, "error": None}
+    if not cam:
+        out["error"] = "the daemon runs without a camera (start it with --camera gphoto2)"
+        return out
+    engine = daemon._engine if out["busy_with_session"] else None  # noqa: SLF001 - the daemon's own helper
+    if engine is not None:
+        out.update({k: v for k, v in (engine.device or {}).get("camera", {}).items() if k in out})
+        return out
+    try:
+        camera = open_camera(cam)
+    except CameraError as exc:
+        out["error"] = str(exc)
+        return out
+    try:
+        settings, items = camera_check(camera, expected_for(daemon.rig, frames=0))
+        out.update({k: v for k, v in check_report(camera, settings, items).items() if k in out})
+    except CameraError as exc:
+        out["error"] = str(exc)
+    finally:
+        camera.close()
+    return out
