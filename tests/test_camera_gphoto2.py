@@ -9,6 +9,8 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -165,3 +167,32 @@ def test_the_camera_check_passes_a_camera_set_up_for_the_rig_and_refuses_a_small
     _, items = camera_check(camera, Expected(shutter_s=RIG.camera.exposure_s, frames=int(free_frames) + 10))
     assert [i.key for i in items if i.level == "refuse"] == ["card"]
     camera.close()
+
+
+def camera_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "btfrig.cli", "camera", *args], capture_output=True, text=True,
+                          timeout=120)
+
+
+def test_btfrig_camera_status_config_and_capture_at_the_bench(tmp_path):
+    card = tmp_path / "card"
+    CameraMenu(RIG, card, overrides={"imagequality": "JPEG Fine"})
+    which = f"gphoto2:Directory Browse@disk:{card}"
+    status = camera_cli("status", "--camera", which)
+    assert status.returncode == 2, status.stderr  # refused
+    assert "REFUSE image quality is JPEG Fine" in status.stdout and "camera check: REFUSED" in status.stdout
+    report = json.loads(camera_cli("status", "--camera", which, "--json").stdout)
+    assert report["refused"] and report["settings"]["image_quality"] == "JPEG Fine"
+    config = camera_cli("config", "--camera", which)
+    assert config.returncode == 0 and "iso = 100" in config.stdout.splitlines()
+    capture = camera_cli("capture", "--camera", which, "--out", str(tmp_path))
+    assert capture.returncode == 1 and len(capture.stderr.strip().splitlines()) == 1
+    assert "cannot be fired from the host over USB" in capture.stderr
+
+
+def test_no_camera_on_usb_is_one_line_naming_what_was_looked_for(tmp_path):
+    missing = camera_cli("status", "--camera", "gphoto2:Nikon DSC D750")
+    assert missing.returncode == 1 and len(missing.stderr.strip().splitlines()) == 1
+    assert missing.stderr.startswith("btfrig camera: error: no camera Nikon DSC D750")
+    bad = camera_cli("status", "--camera", "canon")
+    assert bad.returncode == 1 and "say gphoto2, gphoto2:MODEL or gphoto2:MODEL@PORT" in bad.stderr

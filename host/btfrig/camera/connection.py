@@ -198,6 +198,14 @@ class GPhoto2Camera:
         for i in range(subs.count()):
             self._walk(folder.rstrip("/") + "/" + subs.get_name(i), out)
 
+    def file_mtime(self, folder: str, name: str) -> float:
+        """When the camera wrote `folder/name` (Unix time; 0 where the driver does not say)."""
+        gp = _gp()
+        try:
+            return float(self._call(f"reading {folder}/{name}", self._camera.file_get_info, folder, name).file.mtime)
+        except gp.GPhoto2Error:
+            return 0.0
+
     def _read(self, folder: str, name: str) -> bytes:
         gp = _gp()
         cfile = self._call(f"downloading {folder}/{name}", self._camera.file_get, folder, name, gp.GP_FILE_TYPE_NORMAL)

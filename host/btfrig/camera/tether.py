@@ -134,10 +134,7 @@ class TetheredCamera:
                 and not f[1].lower().endswith(PARTIAL_SUFFIXES) and not f[1].startswith(".")]
 
     def _mtime(self, f: tuple[str, str]) -> float:
-        try:
-            return float(self.camera._call("file info", self.camera._camera.file_get_info, *f).file.mtime)
-        except Exception:
-            return 0.0
+        return self.camera.file_mtime(*f)
 
     def _fetch(self, files: list[tuple[str, str]]) -> list[Path]:
         out = []
