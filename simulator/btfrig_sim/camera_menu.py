@@ -14,7 +14,10 @@ come through libgphoto2. The file is the body's state:
 - editing the file mid-session is a technician turning a dial;
 - remote mode (ML-L3) ends when no trigger came for `remotetimeout` of simulated time
   (Nikon's custom setting c5); from then on the body ignores the IR, as a real one does,
-  until the file is written again (the technician re-arms remote mode).
+  until the file is written again (the technician re-arms remote mode). Only when the
+  overrides name `remotetimeout`: the twin's idle clock runs faster than the rig's
+  (`--speed`), so a host's wait for a late frame would otherwise end remote mode in
+  simulated time where the real camera, waiting seconds, would not.
 
 `--camera-config FILE` of ``btfrig sim serve`` overrides the defaults (a D750 set up as
 docs/camera.md says) with the keys of FILE.
@@ -57,6 +60,7 @@ class CameraMenu:
         self._stamp = self._mtime()
         self._last_trigger: float | None = None
         self.remote_mode = True
+        self.times_out = "remotetimeout" in (overrides or {})
         self.values = config
 
     def _mtime(self) -> int:
@@ -83,7 +87,7 @@ class CameraMenu:
     def accepts_trigger(self, sim_time_s: float) -> bool:
         """Whether the body takes a picture for an IR trigger at `sim_time_s`."""
         values = self.current()
-        timeout = parse_duration(values.get("remotetimeout", "")) if values.get("remotetimeout") else None
+        timeout = parse_duration(values["remotetimeout"]) if self.times_out and values.get("remotetimeout") else None
         if (self.remote_mode and timeout is not None and self._last_trigger is not None
                 and sim_time_s - self._last_trigger > timeout):
             self.remote_mode = False
