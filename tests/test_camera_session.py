@@ -20,7 +20,7 @@ from btfrig.camera.connection import CONFIG_FILE  # noqa: E402
 from btfrig.camera.settings import settings_from_exif  # noqa: E402
 from btfrig.session import CARD_DIR, read_journal  # noqa: E402
 from btfrig.session.device import USB_LINK  # noqa: E402
-from tests.sessionrun import btfrig, make_plan, small_scheme  # noqa: E402
+from tests.sessionrun import btfrig, make_plan, rig_variant, small_scheme  # noqa: E402
 
 FAST = ("--sim-option=--camera-downscale=8", "--darks", "0", "--no-progress")
 
@@ -102,21 +102,42 @@ def test_the_camera_check_refuses_before_the_first_move(plan_file: Path, tmp_pat
     assert not any(r["type"] == "move" for r in journal(ds))  # nothing moved
 
 
-def test_no_frame_after_a_trigger_is_retaken_once_then_pauses_with_the_cause(plan_file: Path, tmp_path: Path):
+@pytest.fixture(scope="module")
+def one_in_flight_plan(rig_path: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The same plan on a rig whose camera buffers one frame: a shot waits for the one before."""
+    out = tmp_path_factory.mktemp("plan1")
+    scheme = small_scheme(out, rings=((35.0, 2),))
+    return make_plan(rig_variant(rig_path, out, "buffer1", buffer_frames=1), f"{scheme}:{scheme}", out)[0]
+
+
+def test_no_frame_after_a_trigger_is_retaken_once_then_pauses_with_the_cause(one_in_flight_plan: Path,
+                                                                            tmp_path: Path):
     ds = tmp_path / "ds"
     # Remote mode ends after 0.2 s (simulated) without a trigger: the second shot finds it over.
-    done = run(plan_file, ds, camera_config(tmp_path, remotetimeout="0.2 s"), "--frame-timeout", "3")
+    done = run(one_in_flight_plan, ds, camera_config(tmp_path, remotetimeout="0.2 s"), "--frame-timeout", "3")
     assert done.returncode == 3, done.stderr  # paused, no operator at this terminal: suspended
     records = journal(ds)
     missing = [r for r in records if r["type"] == "frame_missing"]
     by_shot: dict[str, list[int]] = {}
-    for m in missing:  # the shots fired while the first waited for its frame went missing with it
+    for m in missing:
         by_shot.setdefault(m["shot"], []).append(m["attempt"])
-    assert by_shot and all(a == [1, 2] for a in by_shot.values()), by_shot  # each retaken once, not twice
+    assert by_shot["capture:1"] == [1, 2] and all(len(a) <= 2 for a in by_shot.values()), by_shot  # retaken once
     fault = [r for r in records if r["type"] == "fault"][-1]
-    assert fault["code"] == "frame_missing" and "remote mode has probably timed out" in fault["message"]
+    assert fault["code"] == "frame_missing" and fault["message"].startswith("capture:1: no frame")
+    assert "remote mode has probably timed out" in fault["message"]
     assert "remote mode has probably timed out" in done.stderr
     assert len(stored(records)) == 1
+
+
+def test_several_frames_in_flight_when_the_camera_stops_pause_with_what_the_camera_says(plan_file: Path,
+                                                                                      tmp_path: Path):
+    ds = tmp_path / "ds"
+    done = run(plan_file, ds, camera_config(tmp_path, remotetimeout="0.2 s"), "--frame-timeout", "3")
+    assert done.returncode == 3, done.stderr
+    fault = [r for r in journal(ds) if r["type"] == "fault"][-1]
+    # Which of the frames in flight is whose cannot be told (docs/sessions.md): the engine's
+    # camera_skipped, with the camera's own account of why.
+    assert fault["code"] == "camera_skipped" and "remote mode has probably timed out" in fault["message"]
 
 
 def test_a_setting_changed_mid_session_pauses_and_its_frames_are_retaken(plan_file: Path, tmp_path: Path):

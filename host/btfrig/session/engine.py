@@ -956,10 +956,15 @@ class RunEngine:
         if missing and waiting and not arrived:
             self._count_frames_against_shutters(waiting)
         if worst is not None:
-            why = getattr(self.frames, "why_missing", None)  # what the camera itself says, where it can
             raise SessionFault("frame_missing", f"{worst.shot.key}: no frame from the camera within "
                                                 f"{self.options.frame_timeout_s:g} s, {worst.attempt} shots in a row"
-                                                + (f": {why()}" if why else ""))
+                                                + self._camera_says())
+
+    def _camera_says(self) -> str:
+        """What the frame source says about a frame that did not come, where it can ask
+        the camera (btfrig.camera.tether: card full, battery, no answer, remote mode)."""
+        why = getattr(self.frames, "why_missing", None)
+        return f": {why()}" if why else ""
 
     def _count_frames_against_shutters(self, waiting: list[_Pending]) -> None:
         """Fewer frames came than shutters fired since no frame was last owed: the camera
@@ -985,7 +990,7 @@ class RunEngine:
                                              f"shutters ({keys[0]} to {keys[-1]}, up to {most} frames in flight; "
                                              f"the rig file's camera.buffer_frames is {self.buffer_frames}): it "
                                              f"ignored a trigger; {len(suspect)} stored frames may be other shots' "
-                                             "and are set aside to be retaken")
+                                             "and are set aside to be retaken" + self._camera_says())
 
     def _drain_frames(self, *, fault_pending: bool = False) -> None:
         """Waits until every fired shot has its frame (or is found missing)."""
