@@ -15,15 +15,19 @@ class CameraRefused(BtfrigError):
     """The camera check refused the camera (the message lists what to change)."""
 
 
-def session_frames(spec: dict, dataset, device, options) -> object:
+def session_frames(spec: dict, dataset, frames_dir, options) -> object:
     """The frame source of a session the daemon starts: with a camera in `spec`, the
-    checked tethered camera (CameraRefused otherwise); else the device's folder."""
-    from btfrig.camera import camera_check, check_report, expected_for, refused
-    from btfrig.session import open_frames, plan_shots
+    checked tethered camera (CameraRefused otherwise); else the folder `frames_dir`."""
+    from btfrig.camera import CameraError, camera_check, check_report, expected_for, open_camera, refused
+    from btfrig.camera.tether import TetheredCamera
+    from btfrig.session import WatchedFolder, plan_shots
 
-    frames = open_frames(dataset, spec, device)
     if not spec.get("camera"):
-        return frames
+        return WatchedFolder(frames_dir)
+    try:
+        frames = TetheredCamera(open_camera(spec["camera"]), dataset.incoming)
+    except CameraError as exc:
+        raise CameraRefused(str(exc)) from None
     rig, plan = dataset.load()
     darks = dataset.state().darks if dataset.journal_path.exists() else options.darks
     settings, items = camera_check(frames.camera, expected_for(rig, frames=len(plan_shots(plan, darks=darks))))
@@ -48,9 +52,14 @@ def camera_status(daemon) -> dict:
     if not cam:
         out["error"] = "the daemon runs without a camera (start it with --camera gphoto2)"
         return out
-    engine = daemon._engine if out["busy_with_session"] else None  # noqa: SLF001 - the daemon's own helper
-    if engine is not None:
-        out.update({k: v for k, v in (engine.device or {}).get("camera", {}).items() if k in out})
+    running = out["busy_with_session"]
+    if running:  # the session holds the camera: its check, as its journal has it
+        from btfrig.session import read_journal
+
+        starts = [r for r in read_journal(daemon.data_dir / running / "journal.jsonl").records
+                  if r.get("type") == "start"]
+        if starts:
+            out.update({k: v for k, v in ((starts[-1].get("device") or {}).get("camera") or {}).items() if k in out})
         return out
     try:
         camera = open_camera(cam)

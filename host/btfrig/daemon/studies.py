@@ -35,7 +35,7 @@ class Studies:
 
     def start(self, dataset: str, *, name: str | None = None, scene: str = "sphere",
               resolution: tuple[int, int] | None = None, threshold: float | None = None) -> dict:
-        from .service import BadField, Conflict, NotFound
+        from .errors import BadField, Conflict, NotFound
 
         with self._lock:
             if self.running():
@@ -79,7 +79,7 @@ class Studies:
                               "chosen": state["chosen"], "error": state["error"]})
 
     def state(self, study_id: str) -> dict:
-        from .service import NotFound
+        from .errors import NotFound
 
         if study_id in self._states:
             return dict(self._states[study_id])
@@ -93,7 +93,7 @@ class Studies:
     def report(self, study_id: str) -> dict:
         from btfrig.study.report import load_report
 
-        from .service import NotFound
+        from .errors import NotFound
 
         folder = self.root / study_id
         if not (folder / "report.json").is_file():
