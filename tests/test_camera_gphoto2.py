@@ -151,7 +151,8 @@ def test_the_camera_check_refuses_each_wrong_setting_alone(tmp_path, widget, val
     refused = [i for i in items if i.level == "refuse"]
     assert [i.key for i in refused] == [key], refused
     assert says in refused[0].message
-    assert settings.free_bytes == shutil.disk_usage(card).free // 1024 * 1024  # the driver's storage info
+    # the driver's storage information is the card's file system (others write to it meanwhile)
+    assert abs(settings.free_bytes - shutil.disk_usage(card).free) < 256 * 2**20
     camera.close()
 
 
