@@ -20,9 +20,10 @@ import btfrig
 from btfrig.errors import BtfrigError, ConfigError
 
 from .auth import TokenGuard
-from .routes import calibrations, datasets, events, meta, plans, rig, sessions, studies
+from .routes import calibrations, camera, datasets, events, meta, plans, rig, sessions, studies
 from .models import Problem
-from .service import Conflict, Daemon, NotFound
+from .errors import Conflict, NotFound
+from .service import Daemon
 from .studies import Studies
 
 API_VERSION = "1"
@@ -51,11 +52,13 @@ def create_app(daemon: Daemon, token: str) -> FastAPI:
                   openapi_url="/api/openapi.json", docs_url="/api/docs", redoc_url=None)
     app.state.daemon = daemon
     app.state.guard = guard
-    app.state.studies = Studies(data_dir=daemon.data_dir, hub=daemon.hub)
+    # (no daemon: scripts/write-openapi.py builds the app for its schema only)
+    app.state.studies = Studies(data_dir=daemon.data_dir, hub=daemon.hub) if daemon is not None else None
     read = [Depends(guard.local_reads)]
     write = [Depends(guard.require_token)]
     app.include_router(meta.router(read), prefix="/api")
     app.include_router(rig.router(read, write), prefix="/api/rig")
+    app.include_router(camera.router(read), prefix="/api/camera")
     app.include_router(plans.router(read, write), prefix="/api/plans")
     app.include_router(sessions.router(read, write), prefix="/api/sessions")
     app.include_router(sessions.prompts_router(write), prefix="/api/prompts")

@@ -49,7 +49,7 @@ from btfrig.planning.capture_time import ShutterTiming
 from .dataset import Dataset, SessionState, Shot, plan_shots
 from .disk_reserve import DiskReserve, is_disk_full
 from .events import EventBus, Subscriber, make_event
-from .faults import CommandRefused, Fault, SessionAborted, SessionFault
+from .faults import SELF_CLEARING, CommandRefused, Fault, SessionAborted, SessionFault, SourceFault
 from .frames import FrameCheck, FrameSource, check_frame
 from .journal import JournalError, JournalFull
 from .manifest import write_manifest
@@ -230,6 +230,12 @@ class RunEngine:
             self._abort_status = status
             self._wake.notify_all()
 
+    def stored_shots(self) -> dict[str, dict]:
+        """The shots stored now by this engine's replay of its journal (`SessionState`:
+        invalidated ones are not), each with its `frame_stored` record, oldest first."""
+        with self._lock:
+            return dict(self._state.stored)
+
     def status(self) -> dict:
         """A snapshot: state, counts, the current fault, the last frame, times."""
         with self._lock:
@@ -327,6 +333,9 @@ class RunEngine:
         with self._lock:
             while self._run_state == "paused" and not self._abort:
                 self._wake.wait(0.5)
+                if self._source_recovered():
+                    self._pause_reason = None
+                    self._set_state("running")
             if self._abort:
                 raise SessionAborted(f"{self._abort_status} by the operator while paused")
             overrides, self._resume_overrides = self._resume_overrides, {}
@@ -341,13 +350,19 @@ class RunEngine:
             self.buffer_frames = int(overrides["buffer_frames"])
         self._emit("resumed", overrides=overrides)
 
+    def _source_recovered(self) -> bool:
+        """A frame source's fault that ends by itself (SELF_CLEARING) has ended."""
+        fault = self._fault
+        recovered = getattr(self.frames, "recovered", None)
+        return bool(fault and fault.code in SELF_CLEARING and recovered and recovered(fault.code))
+
     def _on_fault(self, fault: Fault) -> None:
         self._emit("fault", code=fault.code, message=fault.message, todo=fault.todo)
         if fault.needs_homing:
             self._needs_homing = True
             if fault.code in ("board_reset", "board_lost"):
                 self._close_link()
-        if fault.code not in ("frame_missing", "frame_corrupt", "disk_full"):
+        if fault.code not in ("frame_missing", "frame_corrupt", "disk_full", "camera_lost", "camera_settings"):
             self._drain_frames(fault_pending=True)
         self._pause(fault)
 
@@ -837,6 +852,8 @@ class RunEngine:
         self._send(f"G4 P{WAIT_DWELL_MS}" if dwell else "M105")
 
     def _match(self, item: FrameCheck | BaseException) -> None:
+        if isinstance(item, SourceFault):
+            return self._source_fault(item)
         if isinstance(item, BaseException):
             raise SessionFault("frame_corrupt", f"reading the camera's folder {self.frames.folder} failed: {item}")
         check = item
@@ -881,6 +898,20 @@ class RunEngine:
                    file=str(dest.relative_to(self.dataset.root)), sha256=check.sha256, bytes=check.size,
                    camera_file=check.path.name, capture_time=check.capture_time, capture_ts=check.capture_ts,
                    width=check.width, height=check.height, wait_s=round(time.time() - pending.fired, 3))
+
+    def _source_fault(self, fault: SourceFault) -> None:
+        """The frame source's fault (btfrig.session.faults.SourceFault) pauses the run;
+        stored frames it names (taken with changed settings) are retaken."""
+        names = set(fault.camera_files)
+        shots = [r["shot"] for r in self._records if r.get("type") == "frame_stored"
+                 and r.get("camera_file") in names and r.get("shot") in self._state.stored]
+        if shots:
+            self._emit("invalidated", shots=shots, reason=fault.code, camera_files=sorted(names))
+        elif names:
+            # The frames it names were set aside (leftovers of an earlier run): none is kept.
+            self._emit("camera_note", code=fault.code, message=str(fault), camera_files=sorted(names))
+            return
+        raise SessionFault(fault.code, str(fault))
 
     def _reject(self, check: FrameCheck, reason: str, shot: Shot | None, *, emit: bool = True) -> Path:
         dest = self.dataset.reject(check.path, reason)
@@ -932,7 +963,14 @@ class RunEngine:
             self._count_frames_against_shutters(waiting)
         if worst is not None:
             raise SessionFault("frame_missing", f"{worst.shot.key}: no frame from the camera within "
-                                                f"{self.options.frame_timeout_s:g} s, {worst.attempt} shots in a row")
+                                                f"{self.options.frame_timeout_s:g} s, {worst.attempt} shots in a row"
+                                                + self._camera_says())
+
+    def _camera_says(self) -> str:
+        """What the frame source says about a frame that did not come, where it can ask
+        the camera (btfrig.camera.tether: card full, battery, no answer, remote mode)."""
+        why = getattr(self.frames, "why_missing", None)
+        return f": {why()}" if why else ""
 
     def _count_frames_against_shutters(self, waiting: list[_Pending]) -> None:
         """Fewer frames came than shutters fired since no frame was last owed: the camera
@@ -958,7 +996,7 @@ class RunEngine:
                                              f"shutters ({keys[0]} to {keys[-1]}, up to {most} frames in flight; "
                                              f"the rig file's camera.buffer_frames is {self.buffer_frames}): it "
                                              f"ignored a trigger; {len(suspect)} stored frames may be other shots' "
-                                             "and are set aside to be retaken")
+                                             "and are set aside to be retaken" + self._camera_says())
 
     def _drain_frames(self, *, fault_pending: bool = False) -> None:
         """Waits until every fired shot has its frame (or is found missing)."""
