@@ -19,7 +19,7 @@ from pathlib import Path
 from btfrig.errors import BtfrigError
 from btfrig.rig import Rig, load_rig
 from btfrig.session import SessionOptions, device_spec
-from btfrig.session.device import PortDevice, SimDevice
+from btfrig.session.device import CARD_DIR, PortDevice, SimDevice, sim_card_camera
 
 from .board import Board
 from .calibrations import Calibrations
@@ -34,7 +34,7 @@ __all__ = ["BadField", "Conflict", "Daemon", "NotFound"]  # the errors, for call
 
 class Daemon:
     def __init__(self, *, rig_path: Path | None, device: str, data_dir: Path, firmware: Path | None = None,
-                 frames: Path | None = None, options: SessionOptions | None = None) -> None:
+                 frames: Path | None = None, options: SessionOptions | None = None, camera: str | None = None) -> None:
         self.rig: Rig = load_rig(rig_path)
         self.rig_path = Path(self.rig.path)
         self.data_dir = Path(data_dir).resolve()
@@ -43,8 +43,12 @@ class Daemon:
         self.plans = PlanStore(self.data_dir / "plans", self.rig)
         self.prompts = PromptBoard(self.hub)
         self.options = options or SessionOptions()
-        self.spec = device_spec(device, firmware=firmware,
-                                frames=frames if device != "sim" else self.data_dir / ".incoming")
+        self.spec = device_spec(device, firmware=firmware, camera=camera,
+                                frames=frames if device != "sim" or camera else self.data_dir / ".incoming")
+        if camera:  # the camera through libgphoto2 (btfrig.daemon.camera); a simulator's camera writes its card
+            self.spec["frames"] = str(self.data_dir / (CARD_DIR if device == "sim" else ".incoming"))
+            if device == "sim":
+                self.spec["camera"] = sim_card_camera(self.spec, self.data_dir / CARD_DIR)
         self.device_name = "simulator" + (" (firmware in simavr)" if firmware else " (twin)") if device == "sim" else device
         self._device: PortDevice | SimDevice | None = None
         # What the rig was last seen doing: by the bench calls, or by a session's events.
