@@ -33,6 +33,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="a dense ground truth of the fabric (btfrig sim truth): compare every database with it too")
     p.add_argument("--rig", type=Path, default=None, metavar="FILE",
                    help="rig file for the acquisition times when DATASET has no rig.yaml (default rig)")
+    p.add_argument("--search", action="store_true",
+                   help="also remove the pre-scan's light or view directions one at a time while the VDP share stays "
+                        "under the threshold; writes REPORT_DIR/search-lights.yaml and search-views.yaml")
+    p.add_argument("--search-budget", type=float, default=None, metavar="S",
+                   help="seconds the search may take (default 600)")
     p.add_argument("--json", action="store_true", help="print report.json's summary instead of a table")
     p.set_defaults(func=run)
 
@@ -64,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         with shown:
             result = run_study(args.dataset, scene=args.scene, out=args.out, truth=args.truth, rig=args.rig,
                                threshold=DEFAULT_THRESHOLD if args.threshold is None else args.threshold,
-                               progress=update)
+                               progress=update, search=args.search, search_budget_s=args.search_budget)
     except BtfrigError as exc:
         print(f"btfrig study: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1
@@ -81,5 +86,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"{d.name:6} {d.light_scheme}×{d.view_scheme:8} {d.texture_shape[0]:4}² {d.captures:4} captures "
               f"({d.reconstructed} reconstructed)  VDP {f['vdp_p75_share']:.4f}  VABIQM {f['vabiqm_p75_share']:.4f}  "
               f"SSIM {f['ssim']:.4f}  saves {d.saved_time_s / 3600:.2f} h" + ("  <- chosen" if d.name == result.chosen else ""))
+    if result.search:
+        found = result.search
+        print(f"search: {found['lights']} lights × {found['views']} views = {found['captures']} captures, VDP share "
+              f"{found['vdp_p75_share']:.4f} ({found['stopped']}); plan it with: btfrig plan --scheme "
+              f"{out}/search-lights.yaml:{out}/search-views.yaml")
     print(f"report written to {out}/index.html; plan it with: btfrig plan --from-study {out}")
     return 0

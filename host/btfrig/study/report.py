@@ -56,7 +56,7 @@ def report_dict(result) -> dict:
             "databases": [d.as_dict() for d in result.databases],
             "images": image_names(result),
             "timings_s": {k: round(v, 3) for k, v in result.timings_s.items()},
-            "search": getattr(result, "search", None)}
+            "search": result.search}
 
 
 def image_names(result) -> dict:
@@ -76,6 +76,7 @@ def _pictures(result) -> dict[str, bytes]:
     for n, p in result.truth_maps.items():
         files[names["truth_vdp"][n]] = images.png(images.probability_colours(p, result.mask))
     files[names["colour_scale"]] = images.png(images.colour_scale())
+    files.update(result.search_files)
     return files
 
 
@@ -143,7 +144,7 @@ def _html(result, files: dict[str, bytes]) -> str:
                f"pre-scan's sampling. Plan it with <code>btfrig plan --from-study REPORT_DIR</code>.</p>")
     scene = html.escape(json.dumps(result.scene))
     timing = ", ".join(f"{k} {v:.1f}" for k, v in result.timings_s.items())
-    search = getattr(result, "search_html", "")
+    search = _search_html(result)
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>btfrig sampling study: {html.escape(Path(result.dataset).name)}</title>
 <style>
@@ -173,6 +174,23 @@ figure 5.9), viewing distance 0.7 m on a 24-inch 1920 × 1080 screen. A reduced 
 <p>Rig: {html.escape(result.rig)}</p>
 </body></html>
 """
+
+
+def _search_html(result) -> str:
+    from .search import curve_svg
+
+    found = result.search
+    if not found:
+        return ""
+    rows = "".join(f"<tr><td>{c['captures']}</td><td>{_fmt(c['vdp_p75_share'])}</td><td>"
+                   f"{html.escape(c['removed']['kind'] + ' ' + str(c['removed']['index'])) if c['removed'] else 'none'}"
+                   "</td></tr>" for c in found["curve"])
+    return (f"<h2>Search: directions removed one at a time</h2><p>Kept {found['lights']} lights × {found['views']} "
+            f"views = {found['captures']} captures, VDP share {found['vdp_p75_share']:.4f}; stopped: "
+            f"{html.escape(found['stopped'])} ({found['evaluations']} renders, {found['seconds']} s). Plan it with "
+            f"<code>btfrig plan --scheme REPORT_DIR/search-lights.yaml:REPORT_DIR/search-views.yaml</code>.</p>"
+            f"{curve_svg(found['curve'], result.threshold)}<table><thead><tr><th>captures</th><th>VDP share</th>"
+            f"<th>removed</th></tr></thead><tbody>{rows}</tbody></table>")
 
 
 def write_report(result, out: str | Path) -> Path:

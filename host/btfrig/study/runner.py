@@ -85,6 +85,8 @@ class StudyResult:
     timings_s: dict[str, float]
     truth: str | None = None
     rig: str = ""
+    search: dict | None = None                     # --search: the curve, the kept directions
+    search_files: dict[str, bytes] = field(default_factory=dict)  # its scheme files
 
     def chosen_database(self) -> Database:
         return next(d for d in self.databases if d.name == self.chosen)
@@ -147,7 +149,8 @@ def _scene(scene):
 def run_study(dataset: str | Path, *, scene=None, threshold: float = DEFAULT_THRESHOLD, out: str | Path | None = None,
               truth: str | Path | None = None, rig: str | Path | None = None,
               tolerance_deg: float = MATCH_TOLERANCE_DEG, candidates: tuple[Candidate, ...] = CANDIDATES,
-              progress: Progress | None = None, write: bool = True) -> StudyResult:
+              progress: Progress | None = None, write: bool = True, search: bool = False,
+              search_budget_s: float | None = None, search_steps: int | None = None) -> StudyResult:
     """Run the sampling study on a pre-scan and write its report.
 
     Parameters
@@ -167,6 +170,10 @@ def run_study(dataset: str | Path, *, scene=None, threshold: float = DEFAULT_THR
     rig : path, keyword-only
         The rig file for the plans when the dataset carries none (a ground truth).
     progress : callable(step, done, total), keyword-only
+    search : bool, keyword-only
+        Also remove the pre-scan's directions one at a time while the VDP share stays
+        under the threshold (`btfrig.study.search`); `search_budget_s` bounds its time,
+        `search_steps` its removals.
 
     Returns
     -------
@@ -275,11 +282,20 @@ def run_study(dataset: str | Path, *, scene=None, threshold: float = DEFAULT_THR
             truth_maps[d.name] = result.probability_map
             timings["compare_s"] += time.perf_counter() - t0
 
+    search_result, search_files = None, {}
+    if search:
+        t0 = time.perf_counter()
+        search_result, search_files = _search(prescan, plans[PRESCAN_PRODUCT], nominal, reference=renders["BTF"],
+                                              mask=mask, scene=the_scene, threshold=threshold,
+                                              tolerance_deg=tolerance_deg, budget_s=search_budget_s,
+                                              steps=search_steps, progress=progress)
+        timings["search_s"] = time.perf_counter() - t0
+
     chosen = choose(databases, threshold)
     result = StudyResult("(in memory)" if in_memory else str(dataset), the_scene.model_dump(mode="json"), threshold,
                          tolerance_deg, databases, chosen, renders, maps, truth_maps, mask, timings,
                          None if truth is None else "(in memory)" if hasattr(truth, "light_dirs") else str(truth),
-                         str(the_rig.path))
+                         str(the_rig.path), search_result, search_files)
     advance("writing the report")
     timings["total_s"] = time.perf_counter() - started
     if write:
@@ -289,3 +305,41 @@ def run_study(dataset: str | Path, *, scene=None, threshold: float = DEFAULT_THR
     timings["total_s"] = time.perf_counter() - started
     progress("done", total, total)
     return result
+
+
+def _search(prescan, prescan_plan, nominal: bool, *, reference, mask, scene, threshold, tolerance_deg, budget_s, steps,
+            progress):
+    """Run `search.search` on the pre-scan's own images; (report entry, scheme files)."""
+    from btfrig.planning.schemes import product
+    from btfrig.render import render
+
+    from .search import DEFAULT_BUDGET_S, image_indices, scheme_yaml, search
+
+    prod = product(PRESCAN_PRODUCT)
+    if nominal:
+        light, view = nominal_pairs(PRESCAN_PRODUCT)
+        nl, nv = len(prod.light), len(prod.view)
+        light_index, view_index = np.repeat(np.arange(nl), nv), np.tile(np.arange(nv), nl)
+    else:
+        light, view = planned_pairs(prescan_plan)
+        light_index = np.array([c.light_index for c in prescan_plan.captures])
+        view_index = np.array([c.view_index for c in prescan_plan.captures])
+    images, light_of, view_of = image_indices(prescan, light_index, view_index, light, view,
+                                              tolerance_deg=tolerance_deg)
+
+    def share_of(indices) -> float:
+        return compare(reference, render(prescan.subset(indices), scene).srgb(), mask, metrics=("vdp",)).vdp_p75_share
+
+    found = search(prescan, images, light_of, view_of, share_of=share_of, threshold=threshold,
+                   budget_s=DEFAULT_BUDGET_S if budget_s is None else budget_s, max_steps=steps,
+                   progress=lambda what, done, total: progress(what, done, total))
+    note = (f"found by btfrig study --search: {len(found.lights)} of the {len(prod.light)} {prod.light.name} "
+            "lights")
+    files = {"search-lights.yaml": scheme_yaml("search-lights", prod.light.directions[found.lights], note),
+             "search-views.yaml": scheme_yaml("search-views", prod.view.directions[found.views],
+                                              note.replace("lights", "views").replace(prod.light.name, prod.view.name))}
+    entry = {"product": "search-lights.yaml:search-views.yaml", "lights": len(found.lights), "views": len(found.views),
+             "captures": found.curve[-1]["captures"], "vdp_p75_share": found.curve[-1]["vdp_p75_share"],
+             "curve": found.curve, "images": found.images, "stopped": found.stopped, "evaluations": found.evaluations,
+             "seconds": round(found.seconds, 1)}
+    return entry, files
