@@ -20,9 +20,10 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from btfrig.atomic_file import write_atomic
-from btfrig.session import Dataset, RunEngine, SessionOptions, SessionState, WatchedFolder
+from btfrig.session import Dataset, RunEngine, SessionOptions, SessionState
 
 from .board import DATASET_REASON, Board, Debt, Lease, SettleCancelled
+from .camera import CameraRefused, session_frames
 from .errors import BadField, Conflict, NotFound
 from .event_hub import EventHub
 from .plans import PlanStore, plan_captures
@@ -147,8 +148,11 @@ class Sessions:
             options = SessionOptions(**self.options.as_dict())
             settings = self.settings(session_id)
             options.process, options.calibration = settings["process"], settings["calibration"]
-            engine = RunEngine(dataset, connect=lease.connect, frames=WatchedFolder(lease.frames_dir),
-                               device=self.device, options=options)
+            try:  # with a camera: checked before the first move (btfrig.daemon.camera)
+                frames = session_frames(self.device, dataset, lease.frames_dir, options)
+            except CameraRefused as exc:
+                raise Conflict(str(exc)) from None
+            engine = RunEngine(dataset, connect=lease.connect, frames=frames, device=self.device, options=options)
         except BaseException:
             lease.give_back()
             raise
