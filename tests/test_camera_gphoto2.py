@@ -197,3 +197,24 @@ def test_no_camera_on_usb_is_one_line_naming_what_was_looked_for(tmp_path):
     assert missing.stderr.startswith("btfrig camera: error: no camera Nikon DSC D750")
     bad = camera_cli("status", "--camera", "canon")
     assert bad.returncode == 1 and "say gphoto2, gphoto2:MODEL or gphoto2:MODEL@PORT" in bad.stderr
+
+
+def test_the_check_reads_a_ptp_camera_through_the_configuration_tree(tmp_path):
+    """libgphoto2's virtual PTP camera (the wheel's vusb, which python-gphoto2 loads when
+    VCAMERADIR is set): auto-detected as a Nikon D750 by the ptp2 driver, its
+    configuration tree read widget by widget, as a real body's is. It reports battery,
+    F-number and exposure time; what it does not report is refused, never guessed."""
+    env = {**os.environ, "VCAMERADIR": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-m", "btfrig.cli", "camera", "status", "--json"], capture_output=True,
+                          text=True, timeout=120, env=env)
+    assert done.returncode == 2, done.stderr
+    report = json.loads(done.stdout)
+    assert report["model"] == "Nikon DSC D750" and report["port"].startswith("usb:")
+    s = report["settings"]
+    assert (s["battery_percent"], s["aperture_f"], s["shutter_s"]) == (50, 2.8, 0.01)
+    assert s["raw"] == {"batterylevel": "50%", "f-number": "f/2.8", "shutterspeed": "0.0100s"}
+    levels = {i["key"]: (i["level"], i["message"]) for i in report["check"]}
+    assert levels["iso"] == ("refuse", "ISO: the camera does not report it; set a fixed ISO (Shooting menu > "
+                                       "ISO sensitivity settings)")
+    assert levels["shutter"][0] == "refuse" and "1/100 s" in levels["shutter"][1]
+    assert levels["battery"] == ("ok", "battery 50 %")

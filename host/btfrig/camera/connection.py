@@ -108,6 +108,8 @@ class GPhoto2Camera:
         self._camera = camera
         if not self.model:
             self.model = camera.get_abilities().model
+        if not self.port:
+            self.port = camera.get_port_info().get_path()
         self._events = self.model != DIRECTORY_MODEL
 
     def close(self) -> None:
