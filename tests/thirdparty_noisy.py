@@ -66,11 +66,11 @@ def undetectable(damaged: list[tuple[str, str]]) -> list[str]:
             done = reader.feed(c)
             if done is None:
                 continue
-            state = LineState()
-            n = done[0].lstrip(" \t")[1:].split(" ", 1)[0]
+            # The firmware expects the number that was sent: a garbled number is a line error.
+            n = sent.lstrip(" \t")[1:].split(" ", 1)[0]
             if not re.fullmatch(r"-?[0-9]+", n):
                 break
-            state.last_n = int(n) - 1
+            state = LineState(last_n=int(n) - 1)
             status, cmd = frame_line(*done, state)
             sent_cmd = sent.split(" ", 1)[1].rsplit("*", 1)[0] if " " in sent else ""
             if status is LineStatus.COMMAND and cmd and cmd != sent_cmd and understood(cmd):

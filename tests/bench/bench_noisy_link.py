@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import statistics
 import time
 from pathlib import Path
@@ -147,7 +148,16 @@ HOST_CELLS = ((0.01, range(3)), (0.05, range(3)))
 HOST_LOG = LOG.with_name("bench-noisy-hosts.jsonl")
 
 
+def _same_number(entry: str) -> bool:
+    """An undetectable-garble note whose line kept its number (records logged before
+    thirdparty_noisy.undetectable() compared with the number sent hold others too)."""
+    numbers = re.findall(r"'N(-?\d+) ", entry)
+    return len(numbers) == 2 and numbers[0] == numbers[1]
+
+
 def write_hosts_report(records: list[dict], job_lines: int) -> None:
+    for r in records:
+        r["undetectable"] = [u for u in r["undetectable"] if _same_number(u)]
     rows = ["| host | corrupted bytes | finished | right final position | overflows (total) | hangs | "
             "resend requests, mean | wall s, mean | wrong positions explained by XOR-valid garbles |",
             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
@@ -162,6 +172,10 @@ def write_hosts_report(records: list[dict], job_lines: int) -> None:
                         f"{sum(r['hang'] for r in cell)} | {statistics.mean(r['resends'] for r in cell):.0f} | "
                         f"{statistics.mean(r['wall_s'] for r in cell):.1f} | "
                         f"{sum(bool(r['undetectable']) for r in wrong)}/{len(wrong)} |")
+    notes = [f"- {r['host']} {r['corrupt']:.0%} seed {r['seed']}: did not finish: {r['note'] or 'hang'}"
+             for r in records if not r["finished"]]
+    notes += [f"- {r['host']} {r['corrupt']:.0%} seed {r['seed']}: end position off; the relay's log has "
+              f"{r['undetectable'][0]}" for r in records if r["finished"] and not r["right"] and r["undetectable"]][:6]
     write_section("noisy-link-hosts", "\n".join([
         "## Noisy link, third-party hosts (`tests/bench/bench_noisy_link.py::test_third_party_hosts`)", "",
         f"Printrun's printcore and OctoPrint 1.11 (its own venv) drive a {job_lines}-line job of relative moves "
@@ -178,7 +192,7 @@ def write_hosts_report(records: list[dict], job_lines: int) -> None:
         "commit dc08ebf (the parent of this work: `git worktree add /tmp/old dc08ebf`, the same job, "
         "seeds 0-2 at 1 %, bytes only): 0 of 3 finished, 3 hangs after 33-34 s (a line end flipped "
         "into another byte, and printcore's reader thread stopping at a quoted garbled byte it could "
-        "not decode as UTF-8), 0 overflows before the hang, every end position wrong.", "", *rows, "",
+        "not decode as UTF-8), 0 overflows before the hang, every end position wrong.", "", *rows, "", *notes, "",
         "Rerun: `nice -n 10 .venv/bin/python -m pytest -q -s tests/bench/bench_noisy_link.py -k third_party` "
         "(needs `make octoprint`).", ""]))
 
