@@ -129,3 +129,21 @@ def test_octoprint_prints_and_cancels_on_the_firmware(octoprint: OctoPrint, firm
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+def test_octoprint_through_a_noisy_line_finishes_where_its_job_ends_without_overflow(octoprint: OctoPrint) -> None:
+    """A 300-line job of relative moves through the corrupting relay at 1 % (issue 17): a
+    garble that no longer parses is asked for again instead of running as a refusal (its
+    move was lost), and nothing overflows the receive ring. A garble that keeps the XOR
+    and still parses runs on any XOR host: a wrong end is allowed only where the relay's
+    log shows one."""
+    from btfrig_sim.twin.rig import TwinRig
+    from tests.thirdparty_noisy import relative_job, run_octoprint
+
+    job = relative_job(300)
+    with TwinRig() as twin:
+        run = run_octoprint(octoprint, twin, job, corrupt=0.01, drop=0.0, seed=1)
+    assert run.resend_requests > 10  # the line was noisy
+    assert run.finished and not run.hang, run.note
+    assert run.overflows == 0
+    assert run.right_position or run.undetectable, (run.final_steps, run.want_steps)
