@@ -20,9 +20,11 @@ import btfrig
 from btfrig.errors import BtfrigError, ConfigError
 
 from .auth import TokenGuard
-from .routes import calibrations, datasets, events, meta, plans, rig, sessions
+from .routes import calibrations, camera, datasets, events, meta, plans, rig, sessions, studies
 from .models import Problem
-from .service import Conflict, Daemon, NotFound
+from .errors import Conflict, NotFound
+from .service import Daemon
+from .studies import Studies
 
 API_VERSION = "1"
 
@@ -50,10 +52,13 @@ def create_app(daemon: Daemon, token: str) -> FastAPI:
                   openapi_url="/api/openapi.json", docs_url="/api/docs", redoc_url=None)
     app.state.daemon = daemon
     app.state.guard = guard
+    # (no daemon: scripts/write-openapi.py builds the app for its schema only)
+    app.state.studies = Studies(data_dir=daemon.data_dir, hub=daemon.hub) if daemon is not None else None
     read = [Depends(guard.local_reads)]
     write = [Depends(guard.require_token)]
     app.include_router(meta.router(read), prefix="/api")
     app.include_router(rig.router(read, write), prefix="/api/rig")
+    app.include_router(camera.router(read), prefix="/api/camera")
     app.include_router(plans.router(read, write), prefix="/api/plans")
     app.include_router(sessions.router(read, write), prefix="/api/sessions")
     app.include_router(sessions.prompts_router(write), prefix="/api/prompts")
@@ -61,6 +66,7 @@ def create_app(daemon: Daemon, token: str) -> FastAPI:
     app.include_router(calibrations.sim_router(write), prefix="/api/sim")
     app.include_router(datasets.router(read), prefix="/api/datasets")
     app.include_router(events.router(read), prefix="/api/events")
+    app.include_router(studies.router(read, write), prefix="/api/studies")
 
     static = resources.files("btfrig.daemon") / "static"
     app.mount("/static", StaticFiles(directory=str(static)), name="static")

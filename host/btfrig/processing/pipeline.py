@@ -5,7 +5,9 @@ The session's journal says which frames are stored; the processing journal
 been processed, with which calibration, and the SHA-256 of their chunks. So a run
 
 * is idempotent: a capture already processed with the same calibration and the same
-  frame (by SHA-256) is not redone;
+  frame (by SHA-256), whose chunks the store still holds byte for byte, is not redone;
+  one the journal calls done but the store lacks (deleted, damaged) is redone, and the
+  summary says why (`RunSummary.redone`); `redo` asks for captures to be redone;
 * resumes after a crash: a chunk written but not journalled is simply redone (same
   bytes), a torn last journal line is ignored;
 * reruns with another calibration: captures done with another one are redone, and the
@@ -14,8 +16,8 @@ been processed, with which calibration, and the SHA-256 of their chunks. So a ru
   the session's stop record, processing frames as they are stored.
 
 Frames are processed in parallel, on a local process pool or a Dask distributed
-cluster; results come back to this process, which is the only writer of the store and
-the journal. At most ``2 × workers`` frames are in flight, so memory is bounded
+cluster (`cluster.py`: checked before anything is written); results come back to this
+process, which is the only writer of the store and the journal. At most ``2 × workers`` frames are in flight, so memory is bounded
 whatever the dataset's size. The session's start darks make the master dark.
 """
 
@@ -164,14 +166,25 @@ def _redo_set(redo, plan) -> set[int]:
     return wanted
 
 
+DEFAULT_SIZE, DEFAULT_TILE_SIZE = 1024, 256
+
+
+def texture_sizes(plan, size: int | None, tile_size: int | None) -> tuple[int, int]:
+    """The normtexture and tile sides: as given, else as the plan asks (`Plan.processing`,
+    set by `btfrig plan --from-study` for BTF-R), else 1024 and 256."""
+    asked = plan.processing
+    return (size if size is not None else asked.size if asked else DEFAULT_SIZE,
+            tile_size if tile_size is not None else asked.tile_size if asked else DEFAULT_TILE_SIZE)
+
+
 def process_dataset(
     dataset: str | Path,
     calibration: str | Path | None = None,
     *,
     scheduler: str | None = None,
     workers: int | None = None,
-    size: int = 1024,
-    tile_size: int = 256,
+    size: int | None = None,
+    tile_size: int | None = None,
     follow: bool = False,
     poll_s: float = 1.0,
     progress: Callable[[int, int], None] | None = None,
@@ -194,6 +207,9 @@ def process_dataset(
         each worker) before anything is written; a `ClusterError` says what failed.
     workers : int, keyword-only
         Local pool size (default: the CPU count).
+    size, tile_size : int, keyword-only
+        Normtexture and tile side in texels; default what the plan asks
+        (`texture_sizes`), else 1024 and 256.
     follow : bool, keyword-only
         Keep going until the session has stopped (process frames as they are stored).
     progress : callable(done, total), keyword-only
@@ -218,6 +234,7 @@ def process_dataset(
     else:
         calibration_dir, cal = _previous_calibration(root)
     ds, rig, plan, state, stopped = _session(root)
+    size, tile_size = texture_sizes(plan, size, tile_size)
     redo_set = _redo_set(redo, plan)
     store_path = root / STORE_NAME
     # Read-only checks first: nothing is written until the workers have answered.

@@ -6,7 +6,7 @@ never loads the engine, the link or a device, so processing and the daemon's rea
 stay off the rig. The engine and the devices are imported by name::
 
     from btfrig.session import Dataset, WatchedFolder
-    from btfrig.session.device import device_spec, open_device
+    from btfrig.session.device import device_spec, open_device, open_frames
     from btfrig.session.engine import RunEngine, SessionOptions
 
     ds = Dataset.create("DATASET", plan_file="plan.yaml", rig_file="rig.yaml")   # new
