@@ -38,6 +38,13 @@ def test_every_state_and_command_gives_the_tables_state_or_a_refusal(state: str,
     else:
         assert next_state(state, command) == expected
     if state in ("ready", "running", "pausing", "paused"):  # once stopping, nothing more is taken
+        if command == "start":  # but a run told to stop before it started starts and ends at once
+            if state == "ready":
+                assert next_state(state, command, stopping=True) == "running"
+            else:
+                with pytest.raises(CommandRefused, match="it has started"):
+                    next_state(state, command, stopping=True)
+            return
         with pytest.raises(CommandRefused, match="stopping"):
             next_state(state, command, stopping=True)
 

@@ -14,7 +14,8 @@ change.
     running  --(fault)--> paused;  running --(the last shot)--> complete;  any live state
              --(an error it cannot pause on)--> failed
 
-Commands that would change nothing (pause while pausing, resume while running, a
+After an abort or suspend, every command is refused but `start` (the run starts and
+ends at once). Commands that would change nothing (pause while pausing, resume while running, a
 second abort) are refused too, so the caller always learns what happened.
 
 Examples
@@ -66,11 +67,13 @@ _WHY = {
 def next_state(state: str, command: str, *, stopping: bool = False) -> str:
     """The state `command` leads to from `state`, or CommandRefused (nothing changes).
 
-    `stopping`: an abort or suspend was already accepted; every command is refused then.
+    `stopping`: an abort or suspend was already accepted; every command is refused then,
+    except `start`: a run asked to stop before it started starts, journals its start and
+    ends at once (aborted or suspended), so the dataset says what happened.
     """
     if command not in COMMAND_NAMES:
         raise ValueError(f"unknown engine command {command!r} (one of {', '.join(COMMAND_NAMES)})")
-    if stopping and state in LIVE:
+    if stopping and state in LIVE and command != "start":
         raise CommandRefused(f"cannot {command}: the session is stopping (an abort or suspend was asked)")
     new = COMMANDS.get((state, command))
     if new is None:
