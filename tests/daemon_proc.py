@@ -25,7 +25,7 @@ class ServedDaemon:
     """`btfrig serve --device sim` on a free port; stop() sends SIGTERM and returns its output."""
 
     def __init__(self, data: Path, *, rig: Path | None = None, firmware: Path | None = None,
-                 extra: list[str] | None = None, token: str | None = TOKEN) -> None:
+                 extra: list[str] | None = None, token: str | None = TOKEN, cwd: Path | None = None) -> None:
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.data = data
@@ -38,7 +38,7 @@ class ServedDaemon:
                 *(["--firmware", str(firmware)] if firmware else []), *(extra or [])]
         self.log = data.parent / f"serve-{self.port}.log"
         self._log = open(self.log, "w")
-        self.proc = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT, env=env, text=True)
+        self.proc = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT, env=env, text=True, cwd=cwd)
         deadline = time.monotonic() + 240  # generous: CI may share its two cores
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:

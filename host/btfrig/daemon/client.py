@@ -76,8 +76,11 @@ class DaemonClient:
         return self._call("POST", "/api/rig/shutter")
 
     # --- plans and sessions -------------------------------------------------------------
-    def create_plan(self, scheme: str, *, policy: str = "shift") -> dict:
-        return self._call("POST", "/api/plans", json={"scheme": scheme, "policy": policy})
+    def create_plan(self, scheme: str, *, policy: str = "shift", schemes: dict[str, dict] | None = None) -> dict:
+        """A plan for `scheme`; `schemes` sends user schemes by name (each a scheme file's
+        body, e.g. ``yaml.safe_load`` of it), which `scheme` then names."""
+        body = {"scheme": scheme, "policy": policy} | ({"schemes": schemes} if schemes else {})
+        return self._call("POST", "/api/plans", json=body)
 
     def create_session(self, plan_id: str, *, name: str | None = None) -> dict:
         body = {"plan_id": plan_id} | ({"name": name} if name else {})

@@ -7,17 +7,17 @@ served only if its real path, every link resolved, lies inside the data folder.
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 from fastapi import HTTPException
 
-# Dataset ids are folder names made by the daemon or the CLI: no separators, no dots first.
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
+from .names import name_problem
 
 
 def check_name(name: str, what: str = "dataset") -> str:
-    if not _NAME.fullmatch(name) or ".." in name:
+    """`name` from a route's path, if it is a valid name (names.py); a 404 otherwise, since
+    no such thing can exist: the same rule refused it when it was to be made."""
+    if name_problem(name) is not None:
         raise HTTPException(status_code=404, detail=f"no {what} {name!r}")
     return name
 

@@ -8,13 +8,33 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+
+from btfrig.planning.schemes import SchemeFile
+
+from .names import NAME_MAX, NAME_PATTERN, RESERVED, name_problem
 
 JointId = Literal["S1", "S2", "S3", "S4"]
 # The rig file bounds every joint's travel; this only keeps absurd numbers out of the API.
 Degrees = Annotated[float, Field(ge=-3600.0, le=3600.0, allow_inf_nan=False)]
 Steps = Annotated[int, Field(ge=-(2**31), le=2**31 - 1)]
-Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")]
+
+
+def _valid_name(name: str) -> str:
+    problem = name_problem(name)
+    if problem:
+        raise ValueError(problem)
+    return name
+
+
+# One rule for every name (names.py): the pattern is in the schema, the taken words are checked.
+Name = Annotated[str, Field(min_length=1, max_length=NAME_MAX, pattern=NAME_PATTERN,
+                            description=f"letters, digits, '-', '_', single dots between them; not "
+                                        f"{', '.join(sorted(RESERVED))}"),
+                 AfterValidator(_valid_name)]
+# A plan's scheme: a product name or LIGHT:VIEW, each side a named scheme or one sent in `schemes`.
+SchemeSpec = Annotated[str, Field(min_length=1, max_length=2 * NAME_MAX + 1,
+                                  pattern=r"^[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*(:[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*)?$")]
 
 
 class Body(BaseModel):
@@ -73,9 +93,14 @@ class ShutterReply(BaseModel):
 
 # --- plans -----------------------------------------------------------------------------
 class PlanRequest(Body):
-    scheme: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_:.-]+$",
-                                 description="full, btf-a, btf-b, btf-c, btf-r, or LIGHT:VIEW of ubo81, azari22, filipA, filipB")]
+    """A scheme is named, or sent in the request: never a file on the daemon's machine."""
+
+    scheme: SchemeSpec = Field(description="full, btf-a, btf-b, btf-c, btf-r, or LIGHT:VIEW, each side one of "
+                                           "ubo81, azari22, filipA, filipB or a name of `schemes`")
     policy: Literal["skip", "shift"] = "shift"
+    schemes: Annotated[dict[Name, SchemeFile], Field(max_length=2)] | None = Field(
+        None, description="user schemes by name, each the body of a scheme file (docs/sampling-schemes.md): "
+                          "`name` and `directions` [{theta, phi}] or `rings` [{theta, phi_count, phi_start}]")
 
 
 class PlanInfo(BaseModel):

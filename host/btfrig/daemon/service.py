@@ -24,6 +24,7 @@ from btfrig.session.device import PortDevice, SimDevice
 
 from .calibrations import Calibrations
 from .event_hub import EventHub
+from .names import name_problem
 from .plans import PlanStore, plan_captures
 from .prompts import PromptBoard
 
@@ -233,11 +234,14 @@ class Daemon:
         return self._session_id if self.session_running() else None
 
     def datasets(self) -> list[Path]:
-        return sorted(p.parent for p in self.data_dir.glob("*/journal.jsonl"))
+        # Only folders whose names every route can carry (names.py): a folder the CLI made
+        # under another name is not offered, rather than listed and then 404 everywhere.
+        return sorted(p.parent for p in self.data_dir.glob("*/journal.jsonl") if name_problem(p.parent.name) is None)
 
     def resumable(self) -> list[str]:
+        """Unfinished sessions in --data, the most recently written first."""
         out = []
-        for root in self.datasets():
+        for root in sorted(self.datasets(), key=lambda r: (r / "journal.jsonl").stat().st_mtime_ns, reverse=True):
             if root.name == self._session_id and self.session_running():
                 continue
             records = read_journal(root / "journal.jsonl").records

@@ -128,11 +128,11 @@ class Targets:
     poses: np.ndarray
 
 
-def plan_targets(rig: Rig, spec: str, policy: Policy = "shift") -> Targets:
+def plan_targets(rig: Rig, spec: str | schemes.Product, policy: Policy = "shift") -> Targets:
     """Steps 1 to 3: pairs, the coincidence policy and inverse kinematics."""
     if policy not in ("skip", "shift"):
         raise ValueError(f"policy must be skip or shift, got {policy!r}")
-    prod = schemes.product(spec)
+    prod = spec if isinstance(spec, schemes.Product) else schemes.product(spec)
     pairs = prod.pairs()
     nv = len(prod.view)
     light_idx = np.arange(len(pairs)) // nv
@@ -212,8 +212,9 @@ def motion_times(rig: Rig, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     return _realise(rig, MoveModel.from_rig(rig), poses, start_pose_steps(rig))
 
 
-def build_plan(rig: Rig, spec: str, policy: Policy = "shift") -> Plan:
-    """Plan the product `spec` (a `schemes.PRODUCTS` name or LIGHT:VIEW) on `rig`."""
+def build_plan(rig: Rig, spec: str | schemes.Product, policy: Policy = "shift") -> Plan:
+    """Plan the product `spec` (a `schemes.PRODUCTS` name or LIGHT:VIEW, resolved by
+    `schemes.product`, or a `schemes.Product` resolved already) on `rig`."""
     tg = plan_targets(rig, spec, policy)
     order = sequence(rig, tg.poses)
     chosen = tg.kept[order]

@@ -10,6 +10,7 @@ one of the product names of `PRODUCTS`.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
@@ -142,7 +143,12 @@ class SchemeFile(_Strict):
 def load_scheme_file(path: str | Path) -> Scheme:
     """A user-defined scheme from YAML (docs/sampling-schemes.md); ConfigError on bad input."""
     p = Path(path)
-    model = validate_yaml(read_bytes(p, "scheme file"), p, SchemeFile, what="scheme file")
+    return scheme_from_model(validate_yaml(read_bytes(p, "scheme file"), p, SchemeFile, what="scheme file"), source=str(p))
+
+
+def scheme_from_model(model: SchemeFile, *, source: str) -> Scheme:
+    """The directions of a validated scheme (from a file, or a body sent over the daemon's API);
+    `source` names it in errors."""
     if model.directions is not None:
         dirs = np.array([(d.theta, 0.0 if d.theta == 0 else d.phi) for d in model.directions], float)
     else:
@@ -152,21 +158,33 @@ def load_scheme_file(path: str | Path) -> Scheme:
     _, first = np.unique(np.round(dirs, 9), axis=0, return_index=True)
     if len(first) != len(dirs):
         dup = sorted(set(range(len(dirs))) - set(first.tolist()))
-        raise ConfigError(f"{p}: scheme {model.name!r} repeats a direction (entry {dup[0]} is a duplicate)")
+        raise ConfigError(f"{source}: scheme {model.name!r} repeats a direction (entry {dup[0]} is a duplicate)")
     return Scheme(model.name, dirs)
 
 
-def scheme(spec: str) -> Scheme:
-    """A named scheme, or a scheme file when `spec` names one (.yaml/.yml or an existing path)."""
+def scheme(spec: str, *, files: bool = True, defined: Mapping[str, Scheme] | None = None) -> Scheme:
+    """A named scheme, one of `defined` (schemes given by the caller, by name), or, with
+    `files`, a scheme file when `spec` names one (.yaml/.yml or an existing path).
+
+    Without `files` nothing on disk is looked at: the daemon plans for callers who must
+    not name, or learn anything of, files on its machine.
+    """
+    if defined and spec in defined:
+        return defined[spec]
     if spec in RINGS:
         return named_scheme(spec)
-    if spec.endswith((".yaml", ".yml")) or Path(spec).exists():
+    if files and (spec.endswith((".yaml", ".yml")) or Path(spec).exists()):
         return load_scheme_file(spec)
+    if not files:
+        given = f" (sent: {', '.join(sorted(defined))})" if defined else ""
+        raise ConfigError(f"unknown sampling scheme {spec!r}: known are {', '.join(RINGS)}, or a scheme sent with "
+                          f"the request{given}")
     return named_scheme(spec)
 
 
-def product(spec: str) -> Product:
-    """Resolve a product name (`PRODUCTS`) or ``LIGHT:VIEW``; ConfigError if unknown."""
+def product(spec: str, *, files: bool = True, defined: Mapping[str, Scheme] | None = None) -> Product:
+    """Resolve a product name (`PRODUCTS`) or ``LIGHT:VIEW``; ConfigError if unknown.
+    `files` and `defined` are as for `scheme`, for each side."""
     if spec in PRODUCTS:
         light, view, note = PRODUCTS[spec]
         return Product(spec, named_scheme(light), named_scheme(view), note)
@@ -176,13 +194,14 @@ def product(spec: str) -> Product:
         light, view = spec.split(":", 1)
         if not light or not view:
             raise ConfigError(f"scheme {spec!r}: write LIGHT:VIEW with both sides named")
-        prod = Product(spec, scheme(light), scheme(view))
+        prod = Product(spec, scheme(light, files=files, defined=defined), scheme(view, files=files, defined=defined))
         pairs = len(prod.light) * len(prod.view)
         if pairs > MAX_PRODUCT_PAIRS:
             raise ConfigError(f"scheme {spec!r}: {len(prod.light)} light × {len(prod.view)} view directions = {pairs} "
                               f"pairs; a plan takes at most {MAX_PRODUCT_PAIRS}")
         return prod
+    sides = "scheme .yaml files" if files else "a scheme sent with the request"
     raise ConfigError(
         f"unknown scheme {spec!r}: use one of {', '.join(PRODUCTS)} or LIGHT:VIEW with LIGHT, VIEW among "
-        f"{', '.join(RINGS)} or scheme .yaml files"
+        f"{', '.join(RINGS)} or {sides}"
     )

@@ -7,6 +7,8 @@ import json
 from fastapi import APIRouter, Request, Response
 from fastapi.responses import FileResponse
 
+from btfrig.session.dataset import Dataset
+
 from ..files import check_name, inside
 from ..models import DatasetInfo
 from ..service import NotFound
@@ -27,13 +29,15 @@ def _manifest(request: Request, dataset_id: str) -> dict:
 
 
 def _frame_path(request: Request, dataset_id: str, capture: int):
-    manifest = _manifest(request, dataset_id)
-    for entry in manifest.get("captures", []):
-        if entry.get("index") == capture:
-            if not entry.get("frame"):
-                raise NotFound(f"capture {capture} of {dataset_id} has no stored frame yet")
-            return inside(request.app.state.daemon.data_dir, dataset_id, *str(entry["frame"]).split("/"))
-    raise NotFound(f"dataset {dataset_id} has no capture {capture}")
+    """The frame stored for `capture`, as the journal says now (its replay, as resume and
+    processing read it), not as the manifest said when last rewritten: the manifest is
+    rewritten every few seconds while a session runs, and a frame stored since would 404."""
+    root = request.app.state.daemon.data_dir
+    journal = inside(root, check_name(dataset_id), "journal.jsonl")
+    stored = Dataset(journal.parent).state().stored.get(f"capture:{capture}")
+    if stored is None or not stored.get("file"):
+        raise NotFound(f"capture {capture} of {dataset_id} has no stored frame")
+    return inside(root, dataset_id, *str(stored["file"]).split("/"))
 
 
 def router(read) -> APIRouter:

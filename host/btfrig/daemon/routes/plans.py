@@ -22,9 +22,9 @@ def router(read, write) -> APIRouter:
     r = APIRouter(tags=["plans"])
 
     @r.post("", response_model=PlanInfo, status_code=201, dependencies=write,
-            responses={422: {"description": "unknown scheme or policy"}})
+            responses={422: {"description": "unknown scheme or policy, or a bad scheme sent in `schemes`"}})
     def create(body: PlanRequest, request: Request) -> dict:
-        plan_id, plan = request.app.state.daemon.plans.create(body.scheme, body.policy)
+        plan_id, plan = request.app.state.daemon.plans.create(body.scheme, body.policy, body.schemes)
         return {"id": plan_id, "summary": plan.summary()}
 
     @r.get("", response_model=list[str], dependencies=read)

@@ -3,7 +3,8 @@
 "use strict";
 
 const $ = (id) => document.getElementById(id);
-const state = { session: null, calibration: null, token: "", refreshQueued: false, lastFrame: null };
+const state = { session: null, calibration: null, token: "", refreshQueued: false, lastFrame: null,
+  resumable: [], thumbTries: 0 };
 
 // The daemon prints a URL with the token in its fragment (#token=...); keep it locally
 // and take it out of the address bar.
@@ -107,7 +108,8 @@ function renderSession(s) {
   $("eta").textContent = s ? fmtDuration(s.eta_s) : "–";
   $("progress-bar").style.width = total ? (100 * done / total).toFixed(1) + "%" : "0";
   $("btn-pause").disabled = !(s && s.state === "running");
-  $("btn-resume").disabled = !(s && (s.state === "paused" || s.state === "interrupted"));
+  // Resumable: paused in this daemon, or unfinished in --data (the daemon's list says so).
+  $("btn-resume").disabled = !(s && (s.state === "paused" || state.resumable.includes(s.id)));
   $("btn-abort").disabled = !(s && ["running", "paused", "interrupted", "created"].includes(s.state));
   const fault = s && s.fault;
   $("fault").hidden = !fault;
@@ -120,11 +122,41 @@ function renderSession(s) {
   drawHemisphere($("hemi-view"), directionPoints(caps, "view"));
   if (s && s.last_frame && s.last_frame !== state.lastFrame) {
     state.lastFrame = s.last_frame;
-    $("thumb").src = `/api/datasets/${encodeURIComponent(s.id)}/frames/${s.last_frame_capture}/thumbnail.jpg`;
+    state.thumbTries = 0;
+    $("thumb").src = thumbUrl(s);
     $("thumb").alt = s.last_frame;
     $("thumb-name").textContent = s.last_frame;
   }
 }
+
+function thumbUrl(s, attempt) {
+  const url = `/api/datasets/${encodeURIComponent(s.id)}/frames/${s.last_frame_capture}/thumbnail.jpg`;
+  return attempt ? `${url}?try=${attempt}` : url;
+}
+
+// A thumbnail that fails (the daemon busy, a frame just being stored) is asked for again,
+// a little later each time, until it loads or a newer frame replaces it.
+$("thumb").addEventListener("error", () => {
+  const s = state.session;
+  if (!s || !s.last_frame || s.last_frame !== state.lastFrame || state.thumbTries >= 20) return;
+  state.thumbTries += 1;
+  const wanted = s.last_frame;
+  setTimeout(() => {
+    if (state.session && state.session.last_frame === wanted) $("thumb").src = thumbUrl(state.session, state.thumbTries);
+  }, Math.min(5000, 250 * 2 ** Math.min(state.thumbTries, 5)));
+});
+
+// After a daemon restart no session is live: offer the unfinished ones, newest first.
+function renderResumable(list, live) {
+  state.resumable = list;
+  const row = $("resumable-row"), sel = $("resumable");
+  row.hidden = live || list.length === 0;
+  const keep = list.includes(sel.value) ? sel.value : list[0];
+  sel.replaceChildren(...list.map((id) => { const o = document.createElement("option"); o.value = o.textContent = id; return o; }));
+  if (keep) sel.value = keep;
+  return row.hidden ? null : sel.value;
+}
+$("resumable").addEventListener("change", queueRefresh);
 
 // One prompt box for whoever asks: the session, or a calibration.
 function renderPrompt() {
@@ -168,7 +200,8 @@ async function refresh() {
   state.refreshQueued = false;
   try {
     const cur = await api("GET", "/api/sessions/current");
-    renderSession(cur.session);
+    const offered = renderResumable(cur.resumable || [], !!cur.session);
+    renderSession(cur.session || (offered ? await api("GET", `/api/sessions/${encodeURIComponent(offered)}`) : null));
   } catch (e) { say(e.message); }
   try { renderCalibration((await api("GET", "/api/calibrations/current")).calibration); } catch (e) { say(e.message); }
   renderPrompt();
