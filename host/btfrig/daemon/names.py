@@ -5,9 +5,9 @@ A name is a folder name inside --data that every route can carry: 1 to 64 letter
 digits, `-` and `_`, with single dots between them (``velvet-01``, ``d750.105mm``), so
 never ``..``, a leading or trailing dot, or a separator. A few words are taken, because
 a route or a folder of the daemon already has them: ``current`` (``GET
-/api/sessions/current``, ``GET /api/calibrations/current``), ``plans`` and
-``calibrations`` (folders of --data), ``rejected`` and ``incoming`` (frames the daemon
-sets aside or receives). The request bodies (models.py, as a pattern and a check) and the
+/api/sessions/current``, ``GET /api/calibrations/current``), ``plans``,
+``calibrations`` and ``studies`` (folders of --data), ``rejected`` and ``incoming``
+(frames the daemon sets aside or receives). The request bodies (models.py, as a pattern and a check) and the
 path parameters (`check_name`) use this module, so a name accepted once is found by
 every later call.
 """
@@ -18,7 +18,7 @@ import re
 
 NAME_PATTERN = r"^[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*$"
 NAME_MAX = 64
-RESERVED = frozenset({"current", "plans", "calibrations", "rejected", "incoming"})
+RESERVED = frozenset({"current", "plans", "calibrations", "studies", "rejected", "incoming"})
 _NAME = re.compile(NAME_PATTERN)
 
 
