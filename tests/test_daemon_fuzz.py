@@ -50,7 +50,7 @@ MUTATING = [("post", "/api/rig/home", None), ("post", "/api/rig/move", {"degrees
             ("post", "/api/sessions/x/resume", None), ("post", "/api/sessions/x/abort", None),
             ("post", "/api/prompts/x/confirm", None), ("post", "/api/calibrations", {"kind": "dark"}),
             ("post", "/api/calibrations/x/abort", None), ("post", "/api/sim/scene", {"scene": "dark"}),
-            ("post", "/api/sim/fault", {"fault": "stall X 0"})]
+            ("post", "/api/sim/fault", {"fault": "stall X 0"}), ("post", "/api/studies", {"dataset": "x"})]
 
 
 @pytest.mark.parametrize("method,path,body", MUTATING)

@@ -31,6 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="write a synthetic RAW (DNG) into DIR at every shutter event")
     s.add_argument("--camera-downscale", type=int, choices=(1, 2, 4, 8), default=4, metavar="N",
                    help="photosites binned per pixel side: 4 (default) gives 1504 x 1004, 8 a quick 752 x 502")
+    s.add_argument("--camera-slowdown", type=float, default=0.0, metavar="S",
+                   help="add S wall seconds to every frame's render, as a slower machine would (tests that "
+                        "the simulator does not bill the rig for its own work; default 0)")
     s.add_argument("--realtime", action="store_true", help="simavr: run at real time instead of as fast as possible")
     s.add_argument("--speed", type=float, default=1.0, help="twin: simulated seconds per wall second while idle")
     s.add_argument("--control", action="store_true",
@@ -56,9 +59,14 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.speed) and args.speed >= 0):  # a negative idle clock would run time backwards
         print(f"btfrig sim: error: --speed must be a finite number >= 0, got {args.speed}", file=sys.stderr)
         return 1
+    if not (math.isfinite(args.camera_slowdown) and 0 <= args.camera_slowdown <= 600):
+        print(f"btfrig sim: error: --camera-slowdown must be 0 to 600 seconds, got {args.camera_slowdown}",
+              file=sys.stderr)
+        return 1
     try:
         return serve(firmware=args.firmware, rig_path=args.rig, camera_dir=args.camera,
                      camera_downscale=args.camera_downscale, realtime=args.realtime, speed=args.speed,
+                     camera_slowdown_s=args.camera_slowdown,
                      control_in=sys.stdin if args.control else None)
     except BtfrigError as exc:
         print(f"btfrig sim: error: {' '.join(str(exc).split())}", file=sys.stderr)

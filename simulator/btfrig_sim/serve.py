@@ -18,6 +18,7 @@ import queue
 import signal
 import sys
 import threading
+import time
 from fractions import Fraction
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, TextIO
@@ -45,11 +46,17 @@ class CameraWorker:
     closes, which poses the rig passed through meanwhile, when the card has the frame.
     This worker renders each exposure off the event thread (a frame takes longer than an
     event) under its hidden `.part` name, and publishes it when the simulator says the
-    card has written it, or as soon as it is rendered if that comes later.
+    card has written it, or as soon as it is rendered if that comes later. Rendering is
+    the simulator's own work, which a real camera does not do: given the twin's clock
+    hold (`hold_clock_with`), the rig's idle clock stops from the end of an exposure
+    until its frame is rendered (and published, if the card had it already). The rig's
+    commands still take their simulated time; only wall time spent waiting for the host
+    stops counting meanwhile, so a host that waits for a frame behind a slow render, or
+    that gets less CPU because the render has it, is not billed for it.
     """
 
     def __init__(self, rig: Rig, model: RigModel, out_dir: Path, emit: Callable[[dict], None], *,
-                 downscale: int = 4) -> None:
+                 downscale: int = 4, slowdown_s: float = 0.0) -> None:
         from btfrig_sim.camera import SyntheticCamera  # heavy: only when a camera is asked for
 
         try:
@@ -68,8 +75,15 @@ class CameraWorker:
         self._on_card: dict[int, float] = {}    # frames the card wrote before they were rendered
         self._failed: set[int] = set()
         self.written: list[Path] = []
+        self._hold: Callable[[], None] = lambda: None  # hold_clock_with() gives the twin's
+        self._release: Callable[[], None] = lambda: None
+        self._slowdown_s = slowdown_s
         self._thread = threading.Thread(target=self._run, name="camera", daemon=True)
         self._thread.start()
+
+    def hold_clock_with(self, hold: Callable[[], None], release: Callable[[], None]) -> None:
+        """The rig's idle clock to stop while a frame is rendered (before the first exposure)."""
+        self._hold, self._release = hold, release
 
     def set_scene(self, scene: Scene) -> None:
         """What the following exposures show (one already open keeps its scene)."""
@@ -89,6 +103,7 @@ class CameraWorker:
             if ev["k"] == ev["of"] - 1:
                 job["steps_during"] = dict(ev["steps_during"])
                 self._open = None
+                self._hold()  # until it is rendered: the rig's idle clock waits for the simulator
                 self._jobs.put(job)
         elif kind == "frame_written":
             frame, t = int(ev["frame"]), float(ev["t"])
@@ -126,6 +141,8 @@ class CameraWorker:
             frame = job["frame"]
             try:
                 path = self._shoot(job)
+                if self._slowdown_s:
+                    time.sleep(self._slowdown_s)  # a slower machine's render (--camera-slowdown)
             except BtfrigError as exc:
                 # A frame that could not be written (full disk, folder removed) is an event
                 # the host can see at once, as a real camera's card error would be; the
@@ -134,6 +151,7 @@ class CameraWorker:
                     self._failed.add(frame)
                     self._on_card.pop(frame, None)
                 self._emit({"ev": "camera_error", "t": job["sim_time_s"], "frame": frame, "error": str(exc)})
+                self._release()
                 continue
             with self._lock:
                 t = self._on_card.pop(frame, None)
@@ -141,6 +159,7 @@ class CameraWorker:
                     self._rendered[frame] = (path, job)
             if t is not None:
                 self._publish(path, job, t)
+            self._release()  # rendered (and published if the card had it): the rig's clock goes on
 
     def close(self) -> None:
         self._jobs.put(None)
@@ -161,11 +180,13 @@ class SimServer:
 
     def __init__(self, *, firmware: Path | None, rig_path: Path | None, camera_dir: Path | None,
                  realtime: bool = False, speed: float = 1.0, camera_downscale: int = 4,
-                 emit: Callable[[dict], None]) -> None:
+                 camera_slowdown_s: float = 0.0, emit: Callable[[dict], None]) -> None:
         rig = load_rig(rig_path)
         self.model = rig_model(rig)
         self._emit = emit
-        self.camera = CameraWorker(rig, self.model, camera_dir, emit, downscale=camera_downscale) if camera_dir else None
+        # The camera first, as it takes a while to build and the board would run meanwhile.
+        self.camera = CameraWorker(rig, self.model, camera_dir, emit, downscale=camera_downscale,
+                                   slowdown_s=camera_slowdown_s) if camera_dir else None
         if firmware is not None:
             from .simavr import SimavrRig
 
@@ -175,6 +196,10 @@ class SimServer:
 
             self.sim = TwinRig(self.model, speed=speed, on_event=self._on_event)
         self.path = self.sim.path
+        if self.camera and hasattr(self.sim, "hold_clock"):
+            # The twin's idle clock waits for the renders; simavr's clock is the simulated
+            # MCU's own, which no render of ours advances.
+            self.camera.hold_clock_with(self.sim.hold_clock, self.sim.release_clock)
 
     def _on_event(self, ev: dict) -> None:
         if self.camera:
@@ -221,7 +246,7 @@ RIG_CONTROL = ("reset", "stall", "endstop", "uart")
 
 
 def serve(*, firmware: Path | None, rig_path: Path | None, camera_dir: Path | None, realtime: bool = False,
-          camera_downscale: int = 4, speed: float = 1.0, out: TextIO = sys.stdout,
+          camera_downscale: int = 4, speed: float = 1.0, camera_slowdown_s: float = 0.0, out: TextIO = sys.stdout,
           control_in: TextIO | None = None, stop: threading.Event | None = None) -> int:
     """`btfrig sim serve`: `serial: PATH` first, then one JSON line per event; control
     commands are read from `control_in` one per line (its end stops nothing)."""
@@ -239,7 +264,7 @@ def serve(*, firmware: Path | None, rig_path: Path | None, camera_dir: Path | No
                 print(json.dumps(ev), file=out, flush=True)
 
     server = SimServer(firmware=firmware, rig_path=rig_path, camera_dir=camera_dir, realtime=realtime,
-                       speed=speed, camera_downscale=camera_downscale, emit=emit)
+                       speed=speed, camera_downscale=camera_downscale, camera_slowdown_s=camera_slowdown_s, emit=emit)
     with lock:
         print(f"serial: {server.path}", file=out, flush=True)
         for ev in pending:

@@ -78,6 +78,13 @@ class TwinRig:
 
         threading.Thread(target=thaw, name="twin-thaw", daemon=True).start()
 
+    def hold_clock(self) -> None:
+        """Stops the idle clock while the simulator itself is busy (TwinPty.hold_clock)."""
+        self._pty.hold_clock()
+
+    def release_clock(self) -> None:
+        self._pty.release_clock()
+
     def stall(self, axis: str, fraction: float) -> None:
         self._pty.control(lambda fw: fw.set_stall(axis, fraction))
 

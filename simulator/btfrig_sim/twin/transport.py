@@ -56,6 +56,8 @@ class TwinPty:
         self._hold_until = 0.0
         self.host_open = False
         self._anchor = (time.monotonic(), twin.time)
+        self._holds = 0
+        self._holds_lock = threading.Lock()
         twin.wait_hook = self._during_wait
 
     def start(self) -> "TwinPty":
@@ -82,6 +84,17 @@ class TwinPty:
         with self.lock:
             return fn(self.twin)
 
+    def hold_clock(self) -> None:
+        """The simulator is busy with work of its own that the rig would not wait for (the
+        camera still rendering a frame its card already holds): the idle clock stops until
+        `release_clock`. Any thread may call it; holds nest."""
+        with self._holds_lock:
+            self._holds += 1
+
+    def release_clock(self) -> None:
+        with self._holds_lock:
+            self._holds = max(0, self._holds - 1)
+
     def _run(self) -> None:
         poller = select.poll()
         poller.register(self._master, select.POLLIN)
@@ -89,7 +102,11 @@ class TwinPty:
         while not self._stop.is_set():
             events = poller.poll(5)
             hup = any(ev & select.POLLHUP for _, ev in events)
-            now = time.monotonic()
+            # Only the time spent waiting here for the host runs the idle clock: the host's
+            # latency is the rig's, but this thread's own work under the lock (commands,
+            # events, output), a control call holding the lock, and a held clock are the
+            # simulator's, and a real board would not have spent them (docs/simulator.md).
+            waited = time.monotonic() - last
             opened = self._opens.opened() if self._opens else (not hup and not self.host_open)
             with self.lock:
                 if opened:
@@ -98,12 +115,12 @@ class TwinPty:
                     self._host_changed(False)
                 if self.host_open:
                     self._pump()
-                if self.idle_clock:
-                    self.twin.idle_until(self.twin.time + (now - last) * self.speed)
+                if self.idle_clock and not self._holds:
+                    self.twin.idle_until(self.twin.time + waited * self.speed)
                 if self.host_open and time.monotonic() >= self._hold_until:
                     self._flush()
-            last = now
-            self._anchor = (time.monotonic(), self.twin.time)
+                last = time.monotonic()
+                self._anchor = (last, self.twin.time)
             if hup:
                 time.sleep(0.005)  # no host: poll() reports HUP at once, do not spin
 
