@@ -27,6 +27,7 @@ from .board import DATASET_REASON, Board, Debt, Lease, SettleCancelled
 from .camera import CameraRefused, session_frames
 from .errors import BadField, Conflict, NotFound
 from .event_hub import EventHub
+from .names import name_problem
 from .plans import PlanStore, plan_captures
 from .prompts import PromptBoard
 from .session_commands import action_for
@@ -61,8 +62,11 @@ class Sessions:
 
     # ------------------------------------------------------------------ listing
     def datasets(self) -> list[Path]:
-        """Every session in --data, started or only created."""
-        return sorted(p.parent for p in self.data_dir.glob("*/plan.yaml") if (p.parent / "rig.yaml").exists())
+        """Every session in --data, started or only created, whose name every route can
+        carry (names.py): a folder the CLI made under another name is not offered, rather
+        than listed and then 404 everywhere."""
+        return sorted(p.parent for p in self.data_dir.glob("*/plan.yaml")
+                      if (p.parent / "rig.yaml").exists() and name_problem(p.parent.name) is None)
 
     def running_id(self) -> str | None:
         run = self._run
@@ -73,8 +77,11 @@ class Sessions:
         return run.id if run is not None else None
 
     def resumable(self) -> list[str]:
-        return [root.name for root in self.datasets() if (root / "journal.jsonl").exists()
-                and self.state_of(root.name) not in ("complete", *ENGINE_RUNNING, "settling")]
+        """Unfinished sessions in --data, the most recently written first (the page offers the first)."""
+        started = [root for root in self.datasets() if (root / "journal.jsonl").exists()]
+        started.sort(key=lambda root: (root / "journal.jsonl").stat().st_mtime_ns, reverse=True)
+        return [root.name for root in started
+                if self.state_of(root.name) not in ("complete", *ENGINE_RUNNING, "settling")]
 
     # ------------------------------------------------------------------ create
     def create(self, plan_id: str, name: str | None, *, process: bool = False, calibration: str | None = None) -> str:
