@@ -10,8 +10,8 @@ import tty
 
 import pytest
 
-from btfrig.link.line_protocol import (FirmwareError, LinkError, LinkTimeout, checksum, joint_counts, numbered,
-                                       parse_counts)
+from btfrig.link.line_protocol import (FirmwareError, LineNoise, LinkError, LinkTimeout, checksum, joint_counts,
+                                       numbered, parse_counts)
 from btfrig.link.riglink import RigLink
 from btfrig_sim.ptywatch import OpenWatcher
 from btfrig_sim.simavr import SimavrRig
@@ -114,7 +114,7 @@ def test_resends_are_bounded() -> None:
     garbled = "Error:checksum mismatch, Last Line: 0\nResend: 1\nok\n"
     board = ScriptedBoard([garbled] * 10)
     with RigLink(board.path, crc=False, max_resends=3) as link:
-        with pytest.raises(LinkError, match=r"line 1 \('M114'\) still garbled after 3 resends"):
+        with pytest.raises(LineNoise, match=r"line 1 \('M114'\) still garbled after 3 resends"):
             link.send("M114")
     assert board.received.count("N1 M114*38") == 4
     board.close()

@@ -83,6 +83,11 @@ class LinkTimeout(LinkError):
     """The firmware said nothing for too long."""
 
 
+class LineNoise(LinkError):
+    """One line came back damaged so many times in a row that the serial line itself is
+    the fault (a long or unshielded cable, a hub, motor wires beside it), not the line."""
+
+
 class BoardReset(LinkError):
     """The board reset (its banner arrived) while a command was in flight. The link has
     renumbered itself; the board has lost its position, homing and unsaved settings."""

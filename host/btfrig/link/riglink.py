@@ -42,8 +42,8 @@ import threading
 import time
 from typing import Protocol
 
-from btfrig.link.line_protocol import (BAUD, CRC_CAPABILITY, JOINT_OF_AXIS, BoardReset, FirmwareError, LinkError, LinkTimeout,
-                                       Listener, Reply, duplicate_of, is_line_error, line_kind, numbered, parse_counts,
+from btfrig.link.line_protocol import (BAUD, CRC_CAPABILITY, JOINT_OF_AXIS, BoardReset, FirmwareError, LineNoise,
+                                       LinkError, LinkTimeout, Listener, Reply, duplicate_of, is_line_error, line_kind, numbered, parse_counts,
                                        quotes_other_bytes, resend_request, unknown_command, asked_for)
 
 
@@ -76,7 +76,7 @@ class RigLink:
     """One connection to the firmware. `connect()` (or `with`) before sending."""
 
     def __init__(self, port: str | SerialLike, *, baud: int = BAUD, start_timeout_s: float = 10.0,
-                 timeout_s: float = 15.0, resend_after_s: float = 3.0, max_resends: int = 8,
+                 timeout_s: float = 15.0, resend_after_s: float = 3.0, max_resends: int = 24,
                  resend_settle_s: float = 0.05, wait_for_start: bool = True,
                  hello_after_s: float = 3.0, reconnect_s: float = 10.0,
                  axis_joints: dict[str, str] | None = None, threaded: bool | None = None,
@@ -503,7 +503,7 @@ class RigLink:
         # Silences are bounded by timeout_s (a slow board may be quiet a while); answers
         # that keep saying "garbled" by max_resends.
         if not silence and reply.resends - reply.silence_resends > self.max_resends:
-            raise LinkError(f"line {n} ({reply.command!r}) still garbled after {self.max_resends} resends"
+            raise LineNoise(f"line {n} ({reply.command!r}) still garbled after {self.max_resends} resends"
                             f" on {self.port_name}")
         self.stats["resends"] += 1
         if silence:

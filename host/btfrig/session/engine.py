@@ -42,7 +42,7 @@ import btfrig
 from btfrig.errors import BtfrigError
 from btfrig.link.plan_gcode import (approach_moves, check_rig_settings, degrees_for_steps, g1_steps, rig_setup_gcode,
                                     shutter_lines)
-from btfrig.link.line_protocol import BoardReset, LinkError, Reply, joint_counts
+from btfrig.link.line_protocol import BoardReset, LineNoise, LinkError, Reply, joint_counts
 from btfrig.link.riglink import RigLink
 from btfrig.planning import joint_steps
 from btfrig.planning.capture_time import ShutterTiming
@@ -1029,6 +1029,9 @@ class RunEngine:
         except BoardReset as exc:
             self._close_link()
             raise SessionFault("board_reset", str(exc)) from None
+        except LineNoise as exc:
+            self._close_link()
+            raise SessionFault("line_noise", str(exc)) from None
         except LinkError as exc:
             text = str(exc)
             self._close_link()

@@ -24,6 +24,8 @@ WHAT_TO_DO = {
                     "it pushes the rig settings and homes again", True),
     "board_lost": ("the link to the board is gone (cable pulled, port closed, board off): reconnect it, "
                    "then resume (with --device if its port changed)", True),
+    "line_noise": ("the serial line damaged one line over and over (every copy arrived garbled): use a short, "
+                   "shielded USB cable straight to the computer, away from the motor wires, then resume", True),
     "firmware_error": ("the firmware refused a command: read its message, fix the rig file or the plan, "
                        "then resume", True),
     "settings_mismatch": ("the board does not hold the rig file's settings: check the rig file and the "
