@@ -64,7 +64,7 @@ def stored(records: list[dict]) -> list[dict]:
     return [r for r in records if r["type"] == "frame_stored"]
 
 
-def camera_config(tmp_path: Path, **values: str) -> str:
+def camera_config(tmp_path: Path, **values: object) -> str:
     path = tmp_path / "camera-config.json"
     path.write_text(json.dumps(values))
     return f"--sim-option=--camera-config={path}"
@@ -143,18 +143,11 @@ def test_several_frames_in_flight_when_the_camera_stops_pause_with_what_the_came
 
 def test_a_setting_changed_mid_session_pauses_and_its_frames_are_retaken(plan_file: Path, tmp_path: Path):
     ds = tmp_path / "ds"
-    proc = start(plan_file, ds)
-    try:
-        # after the first shutter, while the rig moves to the second pose (three shots to come)
-        wait_for(ds, lambda rs: any(r["type"] == "shutter" for r in rs))
-        menu = ds / CARD_DIR / CONFIG_FILE
-        values = json.loads(menu.read_text())
-        values["iso"] = "400"  # the technician turned the ISO dial
-        menu.write_text(json.dumps(values))
-        out, err = proc.communicate(timeout=600)
-    finally:
-        proc.kill()
-    assert proc.returncode == 3, err
+    # After the first shot the technician turns the ISO dial (three shots to come). The
+    # simulated body does it itself: the twin's shots follow each other within
+    # milliseconds of wall time, too fast for the test to edit the menu between two.
+    done = run(plan_file, ds, camera_config(tmp_path, dial_turns={"1": {"iso": "400"}}))
+    assert done.returncode == 3, done.stderr
     records = journal(ds)
     fault = [r for r in records if r["type"] == "fault"][-1]
     assert fault["code"] == "camera_settings" and "iso 100 -> 400" in fault["message"]

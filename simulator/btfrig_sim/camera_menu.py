@@ -11,7 +11,10 @@ come through libgphoto2. The file is the body's state:
 - every frame's EXIF carries the settings in force when its shutter opened (ISO,
   aperture, exposure program, white balance; the exposure time is the rig file's
   `camera.exposure_s`, the time the simulated body is exposed for);
-- editing the file mid-session is a technician turning a dial;
+- editing the file mid-session is a technician turning a dial; ``"dial_turns": {"N":
+  {"iso": "400"}}`` in the overrides turns them after the body's N-th shot (the twin runs
+  a rig's moves in simulated time, so shots can follow each other within milliseconds of
+  wall time, too fast for a test to edit the file between two of them);
 - remote mode (ML-L3) ends when no trigger came for `remotetimeout` of simulated time
   (Nikon's custom setting c5); from then on the body ignores the IR, as a real one does,
   until the file is written again (the technician re-arms remote mode). Only when the
@@ -53,8 +56,12 @@ class CameraMenu:
 
     def __init__(self, rig: Rig, card_dir: Path, *, overrides: dict | None = None) -> None:
         self.path = Path(card_dir) / CONFIG_FILE
+        overrides = dict(overrides or {})
+        self._turns = {int(after): {str(k): str(v) for k, v in values.items()}
+                       for after, values in (overrides.pop("dial_turns", None) or {}).items()}
+        self._shots = 0
         config = default_config(rig)
-        config.update({str(k): str(v) for k, v in (overrides or {}).items()})
+        config.update({str(k): str(v) for k, v in overrides.items()})
         self._stamp = 0
         write_atomic(self.path, (json.dumps(config, indent=1, sort_keys=True) + "\n").encode(), parents=True)
         self._stamp = self._mtime()
@@ -86,6 +93,10 @@ class CameraMenu:
 
     def accepts_trigger(self, sim_time_s: float) -> bool:
         """Whether the body takes a picture for an IR trigger at `sim_time_s`."""
+        if self._shots in self._turns:  # the technician turns a dial before this shot
+            turned = {**self.current(), **self._turns.pop(self._shots)}
+            write_atomic(self.path, (json.dumps(turned, indent=1, sort_keys=True) + "\n").encode())
+        self._shots += 1
         values = self.current()
         timeout = parse_duration(values["remotetimeout"]) if self.times_out and values.get("remotetimeout") else None
         if (self.remote_mode and timeout is not None and self._last_trigger is not None

@@ -73,8 +73,14 @@ def run(args: argparse.Namespace) -> int:
 
             path = args.camera_config
             config = parse_yaml(read_bytes(path, "camera config"), path, "camera config")
-            if not isinstance(config, dict) or not all(isinstance(v, (str, int, float)) for v in config.values()):
+            def scalars(mapping) -> bool:
+                return isinstance(mapping, dict) and all(isinstance(v, (str, int, float)) for v in mapping.values())
+
+            turns = config.get("dial_turns", {}) if isinstance(config, dict) else None
+            if not (isinstance(config, dict) and scalars({k: v for k, v in config.items() if k != "dial_turns"})):
                 raise BtfrigError(f"{path}: a camera config is one mapping of widget name -> value")
+            if not (isinstance(turns, dict) and all(str(k).isdigit() and scalars(v) for k, v in turns.items())):
+                raise BtfrigError(f"{path}: dial_turns maps a shot count to widget name -> value")
         return serve(firmware=args.firmware, rig_path=args.rig, camera_dir=args.camera,
                      camera_downscale=args.camera_downscale, realtime=args.realtime, speed=args.speed,
                      camera_slowdown_s=args.camera_slowdown,

@@ -85,10 +85,12 @@ class TetheredCamera:
                 raise fault
             if not self._connected:
                 return self._try_reconnect(now)
+            # Any poll after the reconnecting one means the engine holds its backlog,
+            # whether or not this one is due to ask the camera.
+            self._backlog_delivered = True
             if now < self._next_poll:
                 return []
             self._next_poll = now + self.poll_s
-            self._backlog_delivered = True
             try:
                 return self._fetch(self.camera.new_files(timeout_ms=50))
             except CameraLost as exc:
