@@ -32,6 +32,32 @@ def camera_check(camera: GPhoto2Camera, want: Expected) -> tuple[CameraSettings,
     return settings, check_settings(settings, want)
 
 
+class CameraCheckRefused(CameraError):
+    """The camera check refused the camera; the message lists what to change on it."""
+
+
+def check_before_session(frames, rig, *, frames_needed: int, spec: dict, say=None) -> list[CheckItem]:
+    """The camera check before a session's first move, as the CLI and the daemon run it.
+
+    Reads the settings of `frames.camera` (a `TetheredCamera`'s) against what the rig
+    file and `frames_needed` shots need; `say` (optional) is told every item that is
+    not ``ok``. A refusal closes the camera and raises `CameraCheckRefused`; otherwise
+    the reading goes into the device record `spec["camera"]` (the journal and the
+    manifest keep it) and the frame source learns the settings every frame must carry.
+    """
+    settings, items = camera_check(frames.camera, expected_for(rig, frames=frames_needed))
+    for item in items:
+        if say is not None and item.level != "ok":
+            say(item)
+    bad = refused(items)
+    if bad:
+        frames.close()
+        raise CameraCheckRefused(f"camera check refused {frames.camera.model}: " + "; ".join(i.message for i in bad))
+    spec["camera"] = {**spec["camera"], **check_report(frames.camera, settings, items)}
+    frames.expect(settings)
+    return items
+
+
 def check_report(camera: GPhoto2Camera, settings: CameraSettings, items: list[CheckItem]) -> dict:
     """The check as one JSON-able record (the manifest's and ``GET /api/camera``'s)."""
     return {"model": camera.model, "port": camera.port, "settings": settings.as_dict(),
@@ -39,7 +65,7 @@ def check_report(camera: GPhoto2Camera, settings: CameraSettings, items: list[Ch
 
 
 __all__ = [
-    "CONFIG_FILE", "CameraError", "CameraLost", "CameraSettings", "CheckItem", "Expected", "GPhoto2Camera",
-    "TRIGGERS", "camera_check", "check_report", "check_settings", "expected_for", "open_camera",
+    "CONFIG_FILE", "CameraCheckRefused", "CameraError", "CameraLost", "CameraSettings", "CheckItem", "Expected", "GPhoto2Camera",
+    "TRIGGERS", "camera_check", "check_before_session", "check_report", "check_settings", "expected_for", "open_camera",
     "parse_camera_arg", "refused", "settings_from_config", "settings_from_exif",
 ]

@@ -180,21 +180,13 @@ def _drive(dataset, spec: dict, options, args: argparse.Namespace) -> int:
 def _camera_check(dataset, spec: dict, frames) -> None:
     """The camera check before the first move: printed, refused with what to change, and
     its reading kept in the device record (so the journal and the manifest have it)."""
-    from btfrig.camera import camera_check, check_report, expected_for, refused
+    from btfrig.camera import check_before_session
     from btfrig.session import plan_shots
 
     rig, plan = dataset.load()
     shots = plan_shots(plan, darks=dataset.state().darks if dataset.journal_path.exists() else 2)
-    settings, items = camera_check(frames.camera, expected_for(rig, frames=len(shots)))
-    for item in items:
-        if item.level != "ok":
-            print(f"camera check: {item.level}: {item.message}", file=sys.stderr)
-    bad = refused(items)
-    if bad:
-        frames.close()
-        raise BtfrigError(f"camera check refused {frames.camera.model}: " + "; ".join(i.message for i in bad))
-    spec["camera"] = {**spec["camera"], **check_report(frames.camera, settings, items)}
-    frames.expect(settings)
+    check_before_session(frames, rig, frames_needed=len(shots), spec=spec,
+                         say=lambda item: print(f"camera check: {item.level}: {item.message}", file=sys.stderr))
 
 
 def _supervise(engine, *, no_progress: bool) -> int:

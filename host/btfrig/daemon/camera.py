@@ -18,7 +18,7 @@ class CameraRefused(BtfrigError):
 def session_frames(spec: dict, dataset, frames_dir, options) -> object:
     """The frame source of a session the daemon starts: with a camera in `spec`, the
     checked tethered camera (CameraRefused otherwise); else the folder `frames_dir`."""
-    from btfrig.camera import CameraError, camera_check, check_report, expected_for, open_camera, refused
+    from btfrig.camera import CameraError, check_before_session, open_camera
     from btfrig.camera.tether import TetheredCamera
     from btfrig.session import WatchedFolder, plan_shots
 
@@ -30,13 +30,10 @@ def session_frames(spec: dict, dataset, frames_dir, options) -> object:
         raise CameraRefused(str(exc)) from None
     rig, plan = dataset.load()
     darks = dataset.state().darks if dataset.journal_path.exists() else options.darks
-    settings, items = camera_check(frames.camera, expected_for(rig, frames=len(plan_shots(plan, darks=darks))))
-    bad = refused(items)
-    if bad:
-        frames.close()
-        raise CameraRefused(f"camera check refused {frames.camera.model}: " + "; ".join(i.message for i in bad))
-    spec["camera"] = {**spec["camera"], **check_report(frames.camera, settings, items)}
-    frames.expect(settings)
+    try:
+        check_before_session(frames, rig, frames_needed=len(plan_shots(plan, darks=darks)), spec=spec)
+    except CameraError as exc:  # refused: what to change on the camera
+        raise CameraRefused(str(exc)) from None
     options.frame_retries = 1  # a camera that gave no frame is retaken once, then asked why
     return frames
 

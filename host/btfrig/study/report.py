@@ -22,7 +22,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from btfrig.atomic_file import write_atomic
+from btfrig.atomic_file import fsync_dir, write_atomic
 
 from . import images
 from .candidates import StudyError
@@ -209,11 +209,7 @@ def write_report(result, out: str | Path) -> Path:
     except BaseException:
         shutil.rmtree(work, ignore_errors=True)
         raise
-    fd = os.open(out.parent, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+    fsync_dir(out.parent)
     return out
 
 
