@@ -3,6 +3,8 @@ from it, and the drift check fails when a copy changes on one side only."""
 
 from __future__ import annotations
 
+import re
+
 import shutil
 import subprocess
 import sys
@@ -127,4 +129,6 @@ def test_the_wiring_figure_is_drawn_from_the_pin_map_atomically(repo: Path, tmp_
     svg = out.read_text()
     assert svg.lstrip().startswith("<?xml") and "D54 PF0" in svg and "D6 PH3 OC4A" in svg
     assert sorted(p.name for p in tmp_path.iterdir()) == ["wiring.svg"]
+    # clip paths named in order, not by a memory address (which differs from process to process)
+    assert 'clip-path="url(#clip0)"' in svg and not re.search(r'id="p[0-9a-f]{10}"', svg)
     assert svg == (repo / "docs" / "wiring.svg").read_text(), "docs/wiring.svg is stale: rerun draw_wiring.py"

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib.util
 import io
+import re
 import sys
 from pathlib import Path
 
@@ -92,7 +93,21 @@ def draw(pin_map: dict, out: Path) -> None:
     svg = io.BytesIO()
     fig.savefig(svg, format="svg", bbox_inches="tight", metadata={"Date": None})
     plt.close(fig)
-    write_atomic(out, svg.getvalue())  # temp name, fsync, rename: never half a figure
+    write_atomic(out, stable_clip_ids(svg.getvalue()))  # temp name, fsync, rename: never half a figure
+
+
+_CLIP_ID = re.compile(rb'(?<=id=")p[0-9a-f]{10}(?=")|(?<=url\(#)p[0-9a-f]{10}(?=\))')
+
+
+def stable_clip_ids(svg: bytes) -> bytes:
+    """Clip-path ids renamed clip0, clip1, ... in order of first appearance.
+
+    matplotlib names a clip path by hashing the salt with the clip path object's id(),
+    a memory address, so the same pins drew other ids in another process (the figure
+    matched docs/wiring.svg alone and not in the middle of the whole test suite).
+    """
+    names: dict[bytes, bytes] = {}
+    return _CLIP_ID.sub(lambda m: names.setdefault(m.group(0), b"clip%d" % len(names)), svg)
 
 
 def main() -> int:
