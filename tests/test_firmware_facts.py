@@ -4,7 +4,6 @@ from it, and the drift check fails when a copy changes on one side only."""
 from __future__ import annotations
 
 import re
-
 import shutil
 import subprocess
 import sys
