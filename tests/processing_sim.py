@@ -8,6 +8,7 @@ stored under raw/ and darks/ and journalled as `frame_stored`, as the run engine
 from __future__ import annotations
 
 import hashlib
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -18,6 +19,7 @@ from btfrig.session.events import make_event
 
 from btfrig.processing import calibrate as C
 from btfrig.processing.calibration import master_dark_bytes, write_part
+from btfrig.processing.pipeline import PROCESSING_JOURNAL
 
 REPO = Path(__file__).resolve().parents[1]
 RIG_FILE = REPO / "calibration" / "rigs" / "azari2017.yaml"
@@ -88,3 +90,13 @@ def store(ds: Dataset, journal, path: Path, shot: str, capture: int | None, stor
     dest = ds.store(path, store_as)
     journal.append(make_event("frame_stored", capture=capture, shot=shot, file=str(dest.relative_to(ds.root)), sha256=sha))
     return dest
+
+
+def processed_records(root: Path) -> dict[int, dict]:
+    """The last `processed` record of each capture in a dataset's processing journal."""
+    out = {}
+    for line in (root / PROCESSING_JOURNAL).read_text().splitlines():
+        r = json.loads(line)
+        if r.get("type") == "processed":
+            out[r["capture"]] = r
+    return out

@@ -23,7 +23,7 @@ from btfrig.processing.calibration import load_calibration
 from btfrig.processing.pipeline import PROCESSING_JOURNAL, PROCESSING_MANIFEST, process_dataset
 from btfrig.processing.store import STORE_NAME
 
-from .processing_sim import camera, make_calibration, make_dataset, make_plan
+from .processing_sim import camera, make_calibration, make_dataset, make_plan, processed_records
 
 # A spread of the plan, named by the scheme's requested (θi, φi, θo, φo) so that a change of
 # the plan's capture order does not silently swap the views: frontal, 45° (markers to
@@ -107,7 +107,7 @@ def test_textures_match_the_ground_truth(work):
         frame = ds.root / f"raw/capture-{c:05d}.dng"
         sim = read_capture_info(frame)["simulation"]
         record = processed["captures"][str(c)]
-        h = np.array(_journal(ds.root)[c]["info"]["homography"])
+        h = np.array(processed_records(ds.root)[c]["info"]["homography"])
         true_px = truth.project_sample_points(sim["joint_deg"], np.column_stack([pts, np.zeros(len(pts))]))
         err = registration_error_texels(true_px, pts, h, cal.geometry)
         rms = float(np.sqrt(np.mean(err**2)))
@@ -125,18 +125,10 @@ def test_textures_match_the_ground_truth(work):
     assert store.attrs["calibration"]["sha256"] == cal.sha256
 
 
-def _journal(root):
-    out = {}
-    for line in (root / PROCESSING_JOURNAL).read_text().splitlines():
-        r = json.loads(line)
-        if r.get("type") == "processed":
-            out[r["capture"]] = r
-    return out
-
 
 def test_rerun_is_idempotent_and_resumes_after_a_crash(work):
     ds = work["ds"]
-    chunks = {c: r["chunks_sha256"] for c, r in _journal(ds.root).items()}
+    chunks = {c: r["chunks_sha256"] for c, r in processed_records(ds.root).items()}
     again = process_dataset(ds.root, workers=1)  # the calibration recorded last time
     assert again.processed == [] and sorted(again.skipped) == work["captures"]
     # A crash after the chunk of the last capture but before its journal line was complete:
@@ -147,7 +139,7 @@ def test_rerun_is_idempotent_and_resumes_after_a_crash(work):
     (ds.root / PROCESSING_JOURNAL).write_bytes(torn)
     resumed = process_dataset(ds.root, workers=1)
     assert resumed.processed == [victim]
-    assert _journal(ds.root)[victim]["chunks_sha256"] == chunks[victim]  # same bytes as before
+    assert processed_records(ds.root)[victim]["chunks_sha256"] == chunks[victim]  # same bytes as before
     manifest = json.loads((ds.root / PROCESSING_MANIFEST).read_text())
     raw = f"raw/capture-{victim:05d}.dng"
     assert manifest["files"][raw] == json.loads(
@@ -220,8 +212,8 @@ def test_dask_cluster_gives_the_same_textures_as_the_local_pool(work, tmp_path):
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         summary = process_dataset(copy, work["cal"], scheduler=cluster.scheduler_address)
     assert sorted(summary.processed) == work["captures"]
-    local = {c: r["chunks_sha256"] for c, r in _journal(work["ds"].root).items()}
-    remote = {c: r["chunks_sha256"] for c, r in _journal(copy).items()}
+    local = {c: r["chunks_sha256"] for c, r in processed_records(work["ds"].root).items()}
+    remote = {c: r["chunks_sha256"] for c, r in processed_records(copy).items()}
     assert remote == local
 
 

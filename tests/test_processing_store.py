@@ -19,6 +19,8 @@ from btfrig.cli import main
 from btfrig.processing.pipeline import PROCESSING_JOURNAL, PROCESSING_MANIFEST
 from btfrig.processing.store import STORE_NAME, chunk_path
 
+from .processing_sim import processed_records
+
 
 def _copy(small: dict, dest: Path) -> Path:
     """The dataset copied beside a copy of its calibration (as `../cal`, where it was processed from)."""
@@ -27,14 +29,6 @@ def _copy(small: dict, dest: Path) -> Path:
         shutil.copytree(small["cal"], dest.parent / "cal")
     return dest
 
-
-def _processed_records(root: Path) -> dict[int, dict]:
-    out = {}
-    for line in (root / PROCESSING_JOURNAL).read_text().splitlines():
-        r = json.loads(line)
-        if r.get("type") == "processed":
-            out[r["capture"]] = r
-    return out
 
 
 def _process(capsys, *argv: str) -> tuple[int, dict | None, str]:
@@ -52,7 +46,7 @@ def _store(root: Path):
 
 def test_a_deleted_store_is_redone_not_reported_done_over_zeros(small_processed, tmp_path, capsys):
     ds = _copy(small_processed, tmp_path / "ds")
-    before = {c: r["chunks_sha256"] for c, r in _processed_records(ds).items()}
+    before = {c: r["chunks_sha256"] for c, r in processed_records(ds).items()}
     shutil.rmtree(ds / STORE_NAME)
     code, report, err = _process(capsys, str(ds))
     assert code == 0, err
@@ -62,7 +56,7 @@ def test_a_deleted_store_is_redone_not_reported_done_over_zeros(small_processed,
     np.testing.assert_array_equal(store["processed"][:2], [1, 1])
     for c in small_processed["captures"]:
         assert float(np.abs(np.asarray(store["textures"][c], np.float32)).max()) > 0
-    assert {c: r["chunks_sha256"] for c, r in _processed_records(ds).items()} == before  # the same bytes again
+    assert {c: r["chunks_sha256"] for c, r in processed_records(ds).items()} == before  # the same bytes again
 
 
 def test_a_missing_or_altered_chunk_is_redone_and_said(small_processed, tmp_path, capsys):
